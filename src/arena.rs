@@ -34,7 +34,11 @@ impl Arena {
         for (i, o) in self.obstacles.iter().enumerate() {
             let key = |f: &str| format!("arena.obstacles[{i}].{f}");
             match o {
-                Obstacle::Rectangle { center, size, angle } => {
+                Obstacle::Rectangle {
+                    center,
+                    size,
+                    angle,
+                } => {
                     c.finite(&key("center"), center[0])?;
                     c.finite(&key("center"), center[1])?;
                     c.positive(&key("size"), size[0])?;
@@ -71,7 +75,11 @@ impl Obstacle {
     /// The outline as a closed polygon (circles sampled at `n` points), for display.
     pub fn outline(&self, n: usize) -> Vec<[f64; 2]> {
         match self {
-            Obstacle::Rectangle { center, size, angle } => {
+            Obstacle::Rectangle {
+                center,
+                size,
+                angle,
+            } => {
                 let (s, co) = angle.sin_cos();
                 let (hx, hy) = (size[0] / 2.0, size[1] / 2.0);
                 [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]

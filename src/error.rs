@@ -112,12 +112,22 @@ fn toml_error_key(text: &str, e: &toml::de::Error) -> String {
         }
     }
     let key = if line.starts_with('[') {
-        line.trim_matches(|c| c == '[' || c == ']').trim().to_string()
+        line.trim_matches(|c| c == '[' || c == ']')
+            .trim()
+            .to_string()
     } else if let Some((k, _)) = line.split_once('=') {
         let k = k.trim().trim_matches('"').to_string();
-        if table.is_empty() { k } else { format!("{table}.{k}") }
+        if table.is_empty() {
+            k
+        } else {
+            format!("{table}.{k}")
+        }
     } else {
         table.clone()
     };
-    if key.is_empty() { "<document>".into() } else { key }
+    if key.is_empty() {
+        "<document>".into()
+    } else {
+        key
+    }
 }

@@ -2,9 +2,19 @@
 //! maneuvering controller of Reyes-Báez, Rodríguez-Cortés and Velasco-Villa.
 
 pub mod arena;
+pub mod cli;
+pub mod controller;
+pub mod csv;
 pub mod error;
 pub mod geometry;
+pub mod metrics;
+pub mod path;
 pub mod plant;
+pub mod profile;
 pub mod robot;
+pub mod scenario;
 pub mod schedule;
+pub mod sensor;
+pub mod sim;
 pub mod trace;
+pub mod validate;

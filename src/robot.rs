@@ -143,8 +143,9 @@ pub struct Robot {
 impl Robot {
     /// Read and validate a robot asset.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::new(path, "<file>", format!("cannot read robot asset: {e}")))?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            ConfigError::new(path, "<file>", format!("cannot read robot asset: {e}"))
+        })?;
         Self::from_toml(path, &text)
     }
 
@@ -176,13 +177,19 @@ impl Robot {
         if !(0.0..g.length).contains(&g.axle_to_nose) {
             return Err(c.err(
                 "geometry.axle_to_nose",
-                format!("must lie in [0, length = {}), got {}", g.length, g.axle_to_nose),
+                format!(
+                    "must lie in [0, length = {}), got {}",
+                    g.length, g.axle_to_nose
+                ),
             ));
         }
         if g.wheel_separation > g.width {
             return Err(c.err(
                 "geometry.wheel_separation",
-                format!("{} is wider than the footprint width {}", g.wheel_separation, g.width),
+                format!(
+                    "{} is wider than the footprint width {}",
+                    g.wheel_separation, g.width
+                ),
             ));
         }
         let m = &self.inertia;
@@ -199,7 +206,10 @@ impl Robot {
                 "the caster must sit off the axle, or the weight split is undefined",
             ));
         }
-        c.non_negative("wheels.caster_rolling_resistance", w.caster_rolling_resistance)?;
+        c.non_negative(
+            "wheels.caster_rolling_resistance",
+            w.caster_rolling_resistance,
+        )?;
         c.positive("wheels.max_wheel_speed", w.max_wheel_speed)?;
         let mo = &self.motor;
         c.positive("motor.battery_voltage", mo.battery_voltage)?;
@@ -236,7 +246,14 @@ impl Robot {
             (
                 "geometry",
                 &self.geometry.provenance,
-                &["wheel_radius", "wheel_separation", "length", "width", "axle_to_nose", "height"],
+                &[
+                    "wheel_radius",
+                    "wheel_separation",
+                    "length",
+                    "width",
+                    "axle_to_nose",
+                    "height",
+                ],
             ),
             (
                 "inertia",
@@ -246,7 +263,12 @@ impl Robot {
             (
                 "wheels",
                 &self.wheels.provenance,
-                &["wheel_inertia", "caster_x", "caster_rolling_resistance", "max_wheel_speed"],
+                &[
+                    "wheel_inertia",
+                    "caster_x",
+                    "caster_rolling_resistance",
+                    "max_wheel_speed",
+                ],
             ),
             (
                 "motor",
@@ -265,7 +287,13 @@ impl Robot {
             (
                 "wheel_speed_loop",
                 &self.wheel_speed_loop.provenance,
-                &["rate_hz", "kp", "ki", "feedforward", "encoder_ticks_per_rev"],
+                &[
+                    "rate_hz",
+                    "kp",
+                    "ki",
+                    "feedforward",
+                    "encoder_ticks_per_rev",
+                ],
             ),
         ];
         for (section, prov, fields) in sections {
@@ -274,7 +302,8 @@ impl Robot {
                 if !fields.contains(&k.as_str()) {
                     return Err(c.err(&key, format!("`{k}` is not a parameter of [{section}]")));
                 }
-                let ok = v == "measured" || v.starts_with("sourced:") || v.starts_with("estimated:");
+                let ok =
+                    v == "measured" || v.starts_with("sourced:") || v.starts_with("estimated:");
                 if !ok {
                     return Err(c.err(
                         &key,

@@ -27,3 +27,32 @@ pub struct TwinEnv {
     pub contact_model: ContactModel,
     pub arena: Arena,
 }
+
+/// Placeholder until the twin lands (issue 3).
+#[derive(Debug)]
+pub struct Twin(crate::plant::kinematic::Unicycle);
+
+impl Twin {
+    pub fn new(
+        _robot: &crate::robot::Robot,
+        _env: &TwinEnv,
+        _initial: crate::geometry::Pose,
+    ) -> anyhow::Result<Self> {
+        anyhow::bail!("the physics twin is not built yet")
+    }
+}
+
+impl crate::plant::Plant for Twin {
+    fn set_command(&mut self, cmd: &crate::plant::PlantCommand) {
+        self.0.set_command(cmd)
+    }
+    fn step(&mut self) {
+        self.0.step()
+    }
+    fn pose(&self) -> crate::geometry::Pose {
+        self.0.pose()
+    }
+    fn velocity(&self) -> [f64; 2] {
+        self.0.velocity()
+    }
+}

@@ -1,0 +1,453 @@
+//! The `garcia-twin` command line.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::{Args, Parser, Subcommand};
+
+use crate::error::ConfigError;
+use crate::metrics::{self, DEFAULT_SETTLE_TOL, Summary};
+use crate::scenario::{ControlRate, Scenario, default_scenario_path};
+use crate::schedule::Ticker;
+use crate::sim::{self, Model, RunOptions, SimError, Trace};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "garcia-twin",
+    version,
+    about = "Digital twin of the Acroname Garcia and its maneuvering path-following controller",
+    long_about = "Digital twin of the Acroname Garcia (2,0) robot and of the maneuvering \
+controller of Reyes-Báez et al. With no arguments, runs the paper's experiment \
+(scenarios/paper_table1.toml) on the default model, exactly like `garcia-twin run`."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run one scenario and print its summary.
+    Run(RunArgs),
+    /// Run scenarios on both plants, compare them and check their expectations.
+    Validate(ValidateArgs),
+    /// Time the simulator and print figures (release builds only give meaningful numbers).
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Scenario file [default: scenarios/paper_table1.toml].
+    pub scenario: Option<PathBuf>,
+    /// Plant to close the loop on.
+    #[arg(long, value_enum, default_value_t = Model::Kinematic)]
+    pub model: Model,
+    /// Controller rate in Hz, or `continuous` (kinematic model only) [default: the scenario's].
+    #[arg(long, value_name = "HZ|continuous")]
+    pub control_rate: Option<String>,
+    /// Simulated duration [s] [default: the scenario's].
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Print the summary as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write one CSV row per controller update (per integration step in continuous mode).
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Settling tolerance on |Y_r(θ) − P| [m].
+    #[arg(long, value_name = "M", default_value_t = DEFAULT_SETTLE_TOL)]
+    pub settle_tol: f64,
+    /// Seed of the sensor noise [default: the scenario's].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Test hook: make the measured pose NaN from this time on [s].
+    #[arg(long, hide = true, value_name = "S")]
+    pub fault_at: Option<f64>,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct ValidateArgs {
+    /// Scenario files or directories [default: scenarios/validation/].
+    pub scenarios: Vec<PathBuf>,
+    /// Write report.json, report.md and one overlay .rrd per scenario into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
+    /// Monte Carlo seeds for scenarios with sensor noise [default: the scenario's, else 8].
+    #[arg(long, value_name = "N")]
+    pub seeds: Option<u32>,
+    /// Worker threads [default: one per core].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Only the scenarios tagged `fast`.
+    #[arg(long)]
+    pub fast: bool,
+    /// Settling tolerance on |Y_r(θ) − P| [m].
+    #[arg(long, value_name = "M", default_value_t = DEFAULT_SETTLE_TOL)]
+    pub settle_tol: f64,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Scenario to time [default: scenarios/paper_table1.toml].
+    pub scenario: Option<PathBuf>,
+    /// Repetitions of each measurement (the best is reported).
+    #[arg(long, default_value_t = 5)]
+    pub repeat: u32,
+}
+
+const CLI_FILE: &str = "<command line>";
+
+/// Entry point of the binary.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let command = cli
+        .command
+        .unwrap_or_else(|| Command::Run(default_run_args()));
+    let result = match command {
+        Command::Run(a) => cmd_run(&a),
+        Command::Validate(a) => cmd_validate(&a),
+        Command::Bench(a) => cmd_bench(&a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn default_run_args() -> RunArgs {
+    RunArgs::parse_from_defaults()
+}
+
+impl RunArgs {
+    fn parse_from_defaults() -> Self {
+        #[derive(Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            a: RunArgs,
+        }
+        Wrap::parse_from(["garcia-twin"]).a
+    }
+}
+
+/// Load the scenario named on the command line (or the default) and apply overrides.
+pub fn load_scenario(
+    path: Option<&Path>,
+    control_rate: Option<&str>,
+    duration: Option<f64>,
+) -> anyhow::Result<Scenario> {
+    let path = path
+        .map(Path::to_path_buf)
+        .unwrap_or_else(default_scenario_path);
+    let mut sc = Scenario::load(&path)?;
+    if let Some(d) = duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(ConfigError::new(
+                CLI_FILE,
+                "--duration",
+                format!("must be > 0 s, got {d}"),
+            )
+            .into());
+        }
+        sc.duration = d;
+    }
+    if let Some(r) = control_rate {
+        sc.control_rate = parse_rate(r, &sc)?;
+    }
+    Ok(sc)
+}
+
+fn parse_rate(r: &str, sc: &Scenario) -> Result<ControlRate, ConfigError> {
+    if r.eq_ignore_ascii_case("continuous") {
+        return Ok(ControlRate::Continuous);
+    }
+    let hz: f64 = r.parse().map_err(|_| {
+        ConfigError::new(
+            CLI_FILE,
+            "--control-rate",
+            format!("`{r}` is neither a rate in Hz nor `continuous`"),
+        )
+    })?;
+    Ticker::new(sc.clock(), hz).map_err(|e| ConfigError::new(CLI_FILE, "--control-rate", e))?;
+    Ok(ControlRate::Hz(hz))
+}
+
+/// The result of one `run`, before it is printed.
+pub struct RunReport {
+    pub summary: Summary,
+    pub real_time_factor: f64,
+    pub trace: Trace,
+}
+
+/// Run a loaded scenario and summarise it.
+pub fn execute(
+    sc: &Scenario,
+    model: Model,
+    opts: RunOptions<'_>,
+    settle_tol: f64,
+) -> (RunReport, Result<(), SimError>) {
+    let mut trace = Trace::default();
+    let t0 = Instant::now();
+    let res = sim::run(sc, model, opts, &mut trace);
+    let wall = t0.elapsed().as_secs_f64();
+    let (dynamic, res) = match res {
+        Ok(end) => (end.dynamic, Ok(())),
+        Err(e) => (None, Err(e)),
+    };
+    let summary = metrics::summarize(
+        model.name(),
+        sc.path.as_ref(),
+        &sc.speed,
+        &trace.samples,
+        settle_tol,
+        dynamic,
+    );
+    let simulated = trace.samples.last().map_or(0.0, |s| s.t());
+    let report = RunReport {
+        summary,
+        real_time_factor: if wall > 0.0 {
+            simulated / wall
+        } else {
+            f64::INFINITY
+        },
+        trace,
+    };
+    (report, res)
+}
+
+fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
+    if !(a.settle_tol.is_finite() && a.settle_tol > 0.0) {
+        return Err(ConfigError::new(
+            CLI_FILE,
+            "--settle-tol",
+            format!("must be > 0 m, got {}", a.settle_tol),
+        )
+        .into());
+    }
+    let sc = load_scenario(a.scenario.as_deref(), a.control_rate.as_deref(), a.duration)?;
+    if a.model == Model::Dynamic && sc.control_rate == ControlRate::Continuous {
+        bail!("{CLI_FILE}: `--control-rate`: continuous control runs only on the kinematic model");
+    }
+    if let Some(csv) = &a.csv {
+        check_writable(csv).with_context(|| format!("`--csv` {}", csv.display()))?;
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second Ctrl-C while shutting down falls through to the default handler.
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let opts = RunOptions {
+        stop: Some(&stop),
+        fault_at: a.fault_at,
+        seed: a.seed,
+    };
+    let (report, res) = execute(&sc, a.model, opts, a.settle_tol);
+    if let Some(csv) = &a.csv {
+        crate::csv::write(csv, &report.trace.samples)?;
+    }
+    print_summary(&sc, &report, a.json)?;
+    match res {
+        Ok(()) => Ok(ExitCode::SUCCESS),
+        Err(SimError::Interrupted { t }) => {
+            eprintln!("interrupted at t = {t:.3} s");
+            Ok(ExitCode::from(130))
+        }
+        Err(e) => Err(anyhow::Error::new(e).context(format!("scenario {}", sc.source.display()))),
+    }
+}
+
+fn print_summary(sc: &Scenario, r: &RunReport, json: bool) -> anyhow::Result<()> {
+    if json {
+        let mut v = serde_json::to_value(&r.summary)?;
+        let o = v.as_object_mut().expect("a struct serialises to an object");
+        o.insert("scenario".into(), sc.name.clone().into());
+        o.insert(
+            "real_time_factor".into(),
+            serde_json::json!(r.real_time_factor),
+        );
+        println!("{}", serde_json::to_string(&v)?);
+    } else {
+        println!("scenario {} ({})", sc.name, sc.source.display());
+        println!("{}", r.summary.human());
+        println!("  real-time factor {:.0}×", r.real_time_factor);
+    }
+    Ok(())
+}
+
+/// Fail early if a file cannot be created at `path`.
+pub fn check_writable(path: &Path) -> anyhow::Result<()> {
+    if path.is_dir() {
+        bail!("is a directory");
+    }
+    let existed = path.exists();
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(path)
+        .context("cannot be written")?;
+    if !existed {
+        let _ = std::fs::remove_file(path);
+    }
+    Ok(())
+}
+
+fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
+    let sc = load_scenario(a.scenario.as_deref(), Some("continuous"), None)?;
+    let best = |f: &mut dyn FnMut()| {
+        (0..a.repeat.max(1))
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let t = best(&mut || {
+        let mut tr = Trace::default();
+        sim::run(&sc, Model::Kinematic, RunOptions::default(), &mut tr).expect("bench run");
+    });
+    println!(
+        "kinematic continuous (RK4, {} s at {} s steps): {:.2} ms ({:.0}× real time)",
+        sc.duration,
+        sc.env.physics_dt,
+        t * 1e3,
+        sc.duration / t
+    );
+    let mut sampled = sc.clone();
+    sampled.control_rate = ControlRate::Hz(120.0);
+    let t = best(&mut || {
+        let mut tr = Trace::default();
+        sim::run(&sampled, Model::Kinematic, RunOptions::default(), &mut tr).expect("bench run");
+    });
+    println!(
+        "kinematic sampled (120 Hz): {:.2} ms ({:.0}× real time)",
+        t * 1e3,
+        sc.duration / t
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The scenarios `validate` would run for these arguments.
+pub fn validation_set(a: &ValidateArgs) -> anyhow::Result<Vec<Scenario>> {
+    let roots = if a.scenarios.is_empty() {
+        vec![PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/validation"
+        ))]
+    } else {
+        a.scenarios.clone()
+    };
+    let mut files = Vec::new();
+    for r in roots {
+        if r.is_dir() {
+            files.extend(crate::validate::scenario_files(&r)?);
+        } else {
+            files.push(r);
+        }
+    }
+    let mut out = Vec::new();
+    for f in files {
+        let sc = Scenario::load(&f)?;
+        if !a.fast || sc.tags.iter().any(|t| t == "fast") {
+            out.push(sc);
+        }
+    }
+    if out.is_empty() {
+        bail!("no scenario to validate");
+    }
+    Ok(out)
+}
+
+/// Run the validation and return the reports (used by the command and the tests).
+pub fn run_validation(a: &ValidateArgs) -> anyhow::Result<Vec<crate::validate::ScenarioReport>> {
+    use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+    use rayon::prelude::*;
+    use std::io::IsTerminal;
+
+    if !(a.settle_tol.is_finite() && a.settle_tol > 0.0) {
+        return Err(ConfigError::new(
+            CLI_FILE,
+            "--settle-tol",
+            format!("must be > 0 m, got {}", a.settle_tol),
+        )
+        .into());
+    }
+    if a.seeds == Some(0) {
+        return Err(ConfigError::new(CLI_FILE, "--seeds", "must be ≥ 1").into());
+    }
+    let set = validation_set(a)?;
+    if let Some(dir) = &a.report {
+        std::fs::create_dir_all(dir).with_context(|| format!("`--report` {}", dir.display()))?;
+        check_writable(&dir.join("report.json"))
+            .with_context(|| format!("`--report` {}", dir.display()))?;
+    }
+    let bar = ProgressBar::new(set.len() as u64);
+    if std::io::stderr().is_terminal() {
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}").expect("valid template"),
+        );
+    } else {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    let opts = crate::validate::ValidateOptions {
+        seeds: a.seeds,
+        keep_traces: a.report.is_some(),
+        settle_tol: a.settle_tol,
+    };
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = a.threads {
+        if n == 0 {
+            return Err(ConfigError::new(CLI_FILE, "--threads", "must be ≥ 1").into());
+        }
+        pool = pool.num_threads(n);
+    }
+    let pool = pool.build().context("cannot start worker threads")?;
+    let reports = pool.install(|| {
+        set.par_iter()
+            .map(|sc| {
+                let r = crate::validate::validate_scenario(sc, &opts);
+                bar.inc(1);
+                bar.set_message(sc.name.clone());
+                r
+            })
+            .collect::<anyhow::Result<Vec<_>>>()
+    })?;
+    bar.finish_and_clear();
+    Ok(reports)
+}
+
+fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
+    let mut reports = run_validation(a)?;
+    println!("{}", crate::validate::table(&reports));
+    for r in &reports {
+        println!("{}", r.explanation);
+    }
+    if let Some(dir) = &a.report {
+        write_report(dir, &mut reports)?;
+        println!("report written to {}", dir.display());
+    }
+    let failures: Vec<_> = reports.iter().flat_map(|r| r.failures.iter()).collect();
+    if failures.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        for f in &failures {
+            eprintln!("expectation failed: {f}");
+        }
+        Ok(ExitCode::FAILURE)
+    }
+}
+
+fn write_report(dir: &Path, reports: &mut [crate::validate::ScenarioReport]) -> anyhow::Result<()> {
+    let json = serde_json::to_string_pretty(&*reports)?;
+    std::fs::write(dir.join("report.json"), json).context("cannot write report.json")?;
+    std::fs::write(dir.join("report.md"), crate::validate::markdown(reports))
+        .context("cannot write report.md")?;
+    Ok(())
+}

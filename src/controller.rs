@@ -1,0 +1,318 @@
+//! The maneuvering controller of the paper, exactly as derived in
+//! `shared/spec/controller.md` (with its errata): a backstepping law for
+//! (v, ω) (eqs. 26–27 / 36–37), the speed-assignment law for ω̇_s (eq. 29),
+//! the path parameter dynamics θ̇ = v_s − ω_s (Definition 3), and the wheel
+//! speeds of eq. 39.
+
+use serde::Deserialize;
+
+use crate::geometry::{Pose, wrap_angle};
+use crate::path::Path;
+use crate::plant::PlantCommand;
+use crate::profile::SpeedProfile;
+use crate::trace::ControlSignals;
+
+/// Gains γ, k₁, k₂, k₃ (all > 0). The paper's Table I prints k₁ as "k".
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gains {
+    pub gamma: f64,
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+}
+
+impl Gains {
+    /// The paper's Table I.
+    pub const PAPER: Gains = Gains {
+        gamma: 50.0,
+        k1: 1.22,
+        k2: 1.55,
+        k3: 1.1,
+    };
+}
+
+/// The controller's own states: the path parameter θ and ω_s (eq. 22).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControllerState {
+    pub theta: f64,
+    pub omega_s: f64,
+}
+
+/// Everything the law computes at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawOutput {
+    pub v: f64,
+    pub omega: f64,
+    /// θ̇ = v_s − ω_s.
+    pub theta_dot: f64,
+    /// ω̇_s of eq. 29.
+    pub omega_s_dot: f64,
+    pub x_e: f64,
+    pub y_e: f64,
+    pub psi_e: f64,
+    pub zeta: f64,
+    /// v_r = θ̇ s (eq. 15) and ω_r = θ̇ c (eq. 16).
+    pub v_r: f64,
+    pub omega_r: f64,
+    /// The virtual reference robot (x_r, y_r, ψ_r).
+    pub reference: Pose,
+    /// W of eq. 23 and its closed-form derivative along the continuous closed loop.
+    pub w: f64,
+    pub w_dot: f64,
+}
+
+/// sin z / z with sinc(0) = 1.
+fn sinc(z: f64) -> f64 {
+    if z.abs() < 1e-6 {
+        1.0 - z * z / 6.0
+    } else {
+        z.sin() / z
+    }
+}
+
+/// Evaluate the law at `pose` with controller states `st` and desired speed
+/// (v_d, v̇_d). Pure: no state is changed.
+pub fn evaluate(
+    path: &dyn Path,
+    gains: &Gains,
+    st: ControllerState,
+    pose: Pose,
+    v_d: f64,
+    v_d_dot: f64,
+) -> LawOutput {
+    let Gains { gamma, k1, k2, k3 } = *gains;
+    let pp = path.eval(st.theta);
+    let s = pp.s();
+    let s_prime = pp.s_prime();
+    let c = pp.c();
+    let psi_r = pp.psi_r();
+
+    // Speed assignment: v_s = v_d / s (eq. 10), θ̇ = v_s − ω_s (Definition 3).
+    let v_s = v_d / s;
+    let theta_dot = v_s - st.omega_s;
+    // Reference control (eqs. 15–16 with ψ_r by atan2): v_r = θ̇ s = v_d − ω_s s, ω_r = θ̇ c.
+    let v_r = theta_dot * s;
+    let omega_r = theta_dot * c;
+
+    // Errors in the robot frame (eq. 17).
+    let (dx, dy) = (pp.p.x - pose.x, pp.p.y - pose.y);
+    let (sin_psi, cos_psi) = pose.psi.sin_cos();
+    let x_e = cos_psi * dx + sin_psi * dy;
+    let y_e = -sin_psi * dx + cos_psi * dy;
+    let psi_e = wrap_angle(psi_r - pose.psi);
+
+    // Backstepping variable (eq. 20) with φ = atan (eq. 35c).
+    let z = v_r * y_e;
+    let phi = z.atan();
+    let dphi = 1.0 / (1.0 + z * z);
+    let zeta = psi_e + phi;
+
+    // v̇_r without its ω̇_s part: v̇_r = v̇_d − ω̇_s s − ω_s s' θ̇ (replaces eqs. 35d–35f).
+    let v_r_dot0 = v_d_dot - st.omega_s * s_prime * theta_dot;
+
+    // ω of eq. 27 / 36.
+    let omega = omega_r
+        + dphi * (v_r_dot0 * y_e + v_r * v_r * psi_e.sin())
+        + gamma * y_e * v_r * sinc(zeta) * phi.cos()
+        + k2 * zeta;
+    // v of eq. 26 / 37 (uses ω).
+    let v = v_r * psi_e.cos() - zeta * omega * v_r * dphi / gamma + k1 * x_e;
+    // ω̇_s of eq. 29 with ∂v_r/∂ω_s = −s (errata of eq. 38).
+    let omega_s_dot = -k3 * st.omega_s + zeta * dphi * s * y_e / gamma;
+
+    // Lyapunov function (eq. 23) and its derivative along the continuous loop.
+    let w = 0.5 * x_e * x_e
+        + 0.5 * y_e * y_e
+        + zeta * zeta / (2.0 * gamma)
+        + 0.5 * k3 * st.omega_s * st.omega_s;
+    let w_dot = -k1 * x_e * x_e
+        - y_e * v_r * zeta.cos() * phi.sin()
+        - k2 / gamma * zeta * zeta
+        - omega_s_dot * omega_s_dot;
+
+    LawOutput {
+        v,
+        omega,
+        theta_dot,
+        omega_s_dot,
+        x_e,
+        y_e,
+        psi_e,
+        zeta,
+        v_r,
+        omega_r,
+        reference: Pose::new(pp.p.x, pp.p.y, psi_r),
+        w,
+        w_dot,
+    }
+}
+
+/// Wheel speeds of eq. 39, `[left, right]` [rad/s], with the half-track B/2
+/// (errata: the paper's "m" is B/2, not the full track).
+pub fn wheel_speeds(v: f64, omega: f64, wheel_radius: f64, wheel_separation: f64) -> [f64; 2] {
+    let half = 0.5 * wheel_separation;
+    [
+        (v - half * omega) / wheel_radius,
+        (v + half * omega) / wheel_radius,
+    ]
+}
+
+/// The controller as it runs on a robot: law, states, speed profile and the
+/// geometry it assumes for eq. 39.
+#[derive(Debug)]
+pub struct Controller<'p> {
+    pub path: &'p dyn Path,
+    pub gains: Gains,
+    pub profile: SpeedProfile,
+    pub state: ControllerState,
+    /// The r and B the controller believes the robot has (eq. 39).
+    pub wheel_radius: f64,
+    pub wheel_separation: f64,
+}
+
+impl Controller<'_> {
+    /// Evaluate the law at time `t` on the (measured) pose.
+    pub fn evaluate(&self, t: f64, pose: Pose) -> LawOutput {
+        let (v_d, v_d_dot) = self.profile.at(t);
+        evaluate(self.path, &self.gains, self.state, pose, v_d, v_d_dot)
+    }
+
+    /// The command the law's output becomes.
+    pub fn command(&self, out: &LawOutput) -> PlantCommand {
+        PlantCommand {
+            v: out.v,
+            omega: out.omega,
+            wheel_speeds: wheel_speeds(out.v, out.omega, self.wheel_radius, self.wheel_separation),
+        }
+    }
+
+    /// Sampled update: advance θ and ω_s over one hold of `dt` by forward
+    /// Euler from this sample's derivatives, as a discrete implementation does.
+    pub fn advance(&mut self, out: &LawOutput, dt: f64) {
+        self.state.theta += out.theta_dot * dt;
+        self.state.omega_s += out.omega_s_dot * dt;
+    }
+
+    /// The signals of one update, for traces and recordings.
+    pub fn signals(&self, t: f64, out: &LawOutput) -> ControlSignals {
+        signals(self.state, self.profile.at(t).0, out)
+    }
+}
+
+/// Trace row of the controller from its state and output.
+pub fn signals(st: ControllerState, v_d: f64, out: &LawOutput) -> ControlSignals {
+    ControlSignals {
+        theta: st.theta,
+        omega_s: st.omega_s,
+        v: out.v,
+        omega: out.omega,
+        x_e: out.x_e,
+        y_e: out.y_e,
+        psi_e: out.psi_e,
+        zeta: out.zeta,
+        w: out.w,
+        w_dot: out.w_dot,
+        v_d,
+        reference: out.reference,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::path::PathSpec;
+    use crate::plant::kinematic::unicycle_rhs;
+
+    #[test]
+    fn eq39_uses_the_half_track() {
+        let [l, r] = wheel_speeds(0.2, 1.0, 0.05, 0.18);
+        // Back through the unicycle: v = r(ω_R + ω_L)/2, ω = r(ω_R − ω_L)/B.
+        assert!((0.05 * (l + r) / 2.0 - 0.2).abs() < 1e-15);
+        assert!((0.05 * (r - l) / 0.18 - 1.0).abs() < 1e-14);
+    }
+
+    /// ζ̇ and every other derivative the law relies on, checked against finite
+    /// differences of the errors along the closed loop: the closed-form Ẇ must
+    /// equal dW/dt computed by differencing W along an exact short motion.
+    #[test]
+    fn closed_form_w_dot_matches_finite_difference_of_w() {
+        let path = PathSpec::FigureEight {
+            a: 1.0,
+            b: 2.0,
+            center: [0.0, 0.0],
+        }
+        .build()
+        .unwrap();
+        let gains = Gains::PAPER;
+        let cases = [
+            (
+                Pose::new(0.4946, 1.2820, -2.8705),
+                ControllerState {
+                    theta: 0.0,
+                    omega_s: 0.1,
+                },
+                0.25,
+                0.0,
+            ),
+            (
+                Pose::new(0.9, 0.3, 1.2),
+                ControllerState {
+                    theta: 0.4,
+                    omega_s: -0.05,
+                },
+                0.3,
+                0.05,
+            ),
+            (
+                Pose::new(-0.5, -0.7, 2.9),
+                ControllerState {
+                    theta: 2.1,
+                    omega_s: 0.2,
+                },
+                -0.2,
+                -0.1,
+            ),
+        ];
+        for (pose, st, v_d0, v_d_dot) in cases {
+            let w_at = |h: f64| {
+                // State after time h along the continuous loop, to second order
+                // (midpoint), with the law re-evaluated at the midpoint.
+                let o0 = evaluate(path.as_ref(), &gains, st, pose, v_d0, v_d_dot);
+                let f = unicycle_rhs(pose.psi, o0.v, o0.omega);
+                let mid_pose = Pose::new(
+                    pose.x + 0.5 * h * f[0],
+                    pose.y + 0.5 * h * f[1],
+                    pose.psi + 0.5 * h * f[2],
+                );
+                let mid_st = ControllerState {
+                    theta: st.theta + 0.5 * h * o0.theta_dot,
+                    omega_s: st.omega_s + 0.5 * h * o0.omega_s_dot,
+                };
+                let om = evaluate(
+                    path.as_ref(),
+                    &gains,
+                    mid_st,
+                    mid_pose,
+                    v_d0 + 0.5 * h * v_d_dot,
+                    v_d_dot,
+                );
+                let fm = unicycle_rhs(mid_pose.psi, om.v, om.omega);
+                let p1 = Pose::new(pose.x + h * fm[0], pose.y + h * fm[1], pose.psi + h * fm[2]);
+                let s1 = ControllerState {
+                    theta: st.theta + h * om.theta_dot,
+                    omega_s: st.omega_s + h * om.omega_s_dot,
+                };
+                evaluate(path.as_ref(), &gains, s1, p1, v_d0 + h * v_d_dot, v_d_dot).w
+            };
+            let h = 1e-5;
+            let fd = (w_at(h) - w_at(-h)) / (2.0 * h);
+            let o = evaluate(path.as_ref(), &gains, st, pose, v_d0, v_d_dot);
+            assert!(
+                (fd - o.w_dot).abs() < 1e-6 * (1.0 + o.w_dot.abs()),
+                "dW/dt by differences {fd} vs closed form {} at {pose:?}",
+                o.w_dot
+            );
+        }
+    }
+}

@@ -1,0 +1,40 @@
+//! `--csv`: one row per controller update (per integration step in continuous mode).
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::Context;
+
+use crate::trace::Sample;
+
+pub const HEADER: &str = "t,x,y,psi,theta,omega_s,v,omega,x_e,y_e,psi_e,zeta,W";
+
+/// Write the rows; the file is created (or truncated) at `path`.
+pub fn write(path: &Path, samples: &[Sample]) -> anyhow::Result<()> {
+    let f =
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(f);
+    writeln!(w, "{HEADER}")?;
+    for s in samples {
+        let c = &s.control;
+        writeln!(
+            w,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            s.t(),
+            s.pose.x,
+            s.pose.y,
+            s.pose.psi,
+            c.theta,
+            c.omega_s,
+            c.v,
+            c.omega,
+            c.x_e,
+            c.y_e,
+            c.psi_e,
+            c.zeta,
+            c.w
+        )?;
+    }
+    w.flush()
+        .with_context(|| format!("cannot write {}", path.display()))
+}

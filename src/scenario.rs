@@ -1,0 +1,393 @@
+//! Scenario files: a TOML description of one experiment (path, initial
+//! conditions, gains, speed profile, rates, robot, floor, arena, sensor and
+//! the expectations `validate` checks). See the README for every key.
+
+use std::path::{Path as FsPath, PathBuf};
+use std::sync::Arc;
+
+use serde::Deserialize;
+
+use crate::arena::Arena;
+use crate::controller::{ControllerState, Gains};
+use crate::error::{Checker, ConfigError, parse_toml};
+use crate::geometry::Pose;
+use crate::path::{Path, PathSpec};
+use crate::plant::twin::{ContactModel, TwinEnv};
+use crate::profile::SpeedProfile;
+use crate::robot::Robot;
+use crate::schedule::{Clock, Ticker};
+use crate::sensor::SensorConfig;
+
+/// The file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    name: Option<String>,
+    #[serde(default)]
+    description: String,
+    duration: f64,
+    #[serde(default)]
+    seed: u64,
+    path: PathSpec,
+    initial: Initial,
+    controller: ControllerFile,
+    robot: RobotFile,
+    #[serde(default)]
+    sensor: SensorConfig,
+    #[serde(default)]
+    physics: PhysicsFile,
+    #[serde(default)]
+    arena: Arena,
+    #[serde(default)]
+    expect: Vec<Expectation>,
+    #[serde(default)]
+    monte_carlo: Option<MonteCarlo>,
+    #[serde(default)]
+    tags: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Initial {
+    x: f64,
+    y: f64,
+    psi: f64,
+    #[serde(default)]
+    theta: f64,
+    #[serde(default)]
+    omega_s: f64,
+}
+
+/// Controller rate: a number of Hz, or "continuous" (kinematic plant only).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum RateSpec {
+    Hz(f64),
+    Named(ContinuousWord),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContinuousWord {
+    Continuous,
+}
+
+/// How the controller runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ControlRate {
+    /// Inside the plant's right-hand side (kinematic plant, RK4).
+    Continuous,
+    /// Sampled at this rate [Hz], commands held in between.
+    Hz(f64),
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ControllerFile {
+    gains: Gains,
+    speed: SpeedProfile,
+    #[serde(default = "default_rate")]
+    rate_hz: RateSpec,
+    wheel_radius: Option<f64>,
+    wheel_separation: Option<f64>,
+}
+
+fn default_rate() -> RateSpec {
+    RateSpec::Hz(120.0)
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFile {
+    asset: PathBuf,
+    #[serde(default)]
+    payload: f64,
+    #[serde(default)]
+    payload_x: f64,
+    wheel_radius: Option<f64>,
+    wheel_separation: Option<f64>,
+    mass: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PhysicsFile {
+    #[serde(default = "default_dt")]
+    dt: f64,
+    #[serde(default = "default_friction")]
+    friction: f64,
+    #[serde(default = "default_gravity")]
+    gravity: f64,
+    #[serde(default)]
+    contact_model: ContactModel,
+}
+
+fn default_dt() -> f64 {
+    0.001
+}
+fn default_friction() -> f64 {
+    0.8
+}
+fn default_gravity() -> f64 {
+    9.81
+}
+
+impl Default for PhysicsFile {
+    fn default() -> Self {
+        Self {
+            dt: default_dt(),
+            friction: default_friction(),
+            gravity: default_gravity(),
+            contact_model: ContactModel::default(),
+        }
+    }
+}
+
+/// A threshold `validate` checks: `metric` within `[min, max]`.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Expectation {
+    /// Dotted metric name, e.g. `twin.settling_time_s` or `deviation.max_position_m`.
+    pub metric: String,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+}
+
+/// Monte Carlo settings of a noisy scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonteCarlo {
+    /// Default number of seeds (`validate --seeds` overrides).
+    pub seeds: u32,
+}
+
+/// A validated scenario, ready to run.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    pub source: PathBuf,
+    pub duration: f64,
+    pub seed: u64,
+    pub path_spec: PathSpec,
+    pub path: Arc<dyn Path>,
+    pub initial_pose: Pose,
+    pub initial_state: ControllerState,
+    pub gains: Gains,
+    pub speed: SpeedProfile,
+    pub control_rate: ControlRate,
+    /// The r and B the controller uses in eq. 39.
+    pub controller_wheel_radius: f64,
+    pub controller_wheel_separation: f64,
+    /// The physical robot (asset plus the scenario's overrides).
+    pub robot: Robot,
+    pub sensor: SensorConfig,
+    pub env: TwinEnv,
+    pub expect: Vec<Expectation>,
+    pub monte_carlo: Option<MonteCarlo>,
+    /// Free-form labels; `fast` marks the subset `validate --fast` (and `cargo test`) runs.
+    pub tags: Vec<String>,
+}
+
+impl Scenario {
+    /// Read and validate a scenario file.
+    pub fn load(path: &FsPath) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::new(path, "<file>", format!("cannot read scenario: {e}")))?;
+        Self::from_toml(path, &text)
+    }
+
+    /// Parse and validate scenario text; `path` names the file in errors and
+    /// anchors the relative robot asset path.
+    pub fn from_toml(path: &FsPath, text: &str) -> Result<Self, ConfigError> {
+        let f: File = parse_toml(path, text)?;
+        let c = Checker::new(path);
+        let name = match &f.name {
+            Some(n) if n.trim().is_empty() => return Err(c.err("name", "must not be empty")),
+            Some(n) if n.contains(['/', '\\']) => {
+                return Err(c.err("name", "must not contain path separators"));
+            }
+            Some(n) => n.clone(),
+            None => path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scenario".into()),
+        };
+        c.positive("duration", f.duration)?;
+
+        let built = f
+            .path
+            .build()
+            .map_err(|e| c.err(&format!("path.{}", e.field), e.reason))?;
+        let path_arc: Arc<dyn Path> = Arc::from(built);
+
+        let i = f.initial;
+        for (k, v) in [
+            ("x", i.x),
+            ("y", i.y),
+            ("psi", i.psi),
+            ("theta", i.theta),
+            ("omega_s", i.omega_s),
+        ] {
+            c.finite(&format!("initial.{k}"), v)?;
+        }
+
+        let g = f.controller.gains;
+        c.positive("controller.gains.gamma", g.gamma)?;
+        c.positive("controller.gains.k1", g.k1)?;
+        c.positive("controller.gains.k2", g.k2)?;
+        c.positive("controller.gains.k3", g.k3)?;
+        f.controller
+            .speed
+            .validate()
+            .map_err(|r| c.err("controller.speed", r))?;
+
+        // Physics clock first: every rate is checked against it.
+        let clock = Clock::from_seconds(f.physics.dt).map_err(|r| c.err("physics.dt", r))?;
+        if f.physics.dt > 0.01 {
+            return Err(c.err(
+                "physics.dt",
+                format!("{} s is too coarse for the twin (≤ 0.01 s)", f.physics.dt),
+            ));
+        }
+        let control_rate = match f.controller.rate_hz {
+            RateSpec::Named(ContinuousWord::Continuous) => ControlRate::Continuous,
+            RateSpec::Hz(hz) => {
+                Ticker::new(clock, hz).map_err(|r| c.err("controller.rate_hz", r))?;
+                ControlRate::Hz(hz)
+            }
+        };
+        c.non_negative("physics.friction", f.physics.friction)?;
+        c.positive("physics.gravity", f.physics.gravity)?;
+        f.arena.validate(&c)?;
+
+        let s = &f.sensor;
+        Ticker::new(clock, s.rate_hz).map_err(|r| c.err("sensor.rate_hz", r))?;
+        c.non_negative("sensor.latency", s.latency)?;
+        if s.latency > 1.0 {
+            return Err(c.err(
+                "sensor.latency",
+                format!("{} s is more than a second", s.latency),
+            ));
+        }
+        c.non_negative("sensor.noise_xy", s.noise_xy)?;
+        c.non_negative("sensor.noise_psi", s.noise_psi)?;
+
+        // The robot: the asset, relative to the scenario file, then overrides.
+        let base = path.parent().unwrap_or(FsPath::new("."));
+        let asset_path = base.join(&f.robot.asset);
+        if !asset_path.is_file() {
+            return Err(c.err(
+                "robot.asset",
+                format!("robot file {} does not exist", asset_path.display()),
+            ));
+        }
+        let nominal = Robot::load(&asset_path)?;
+        let mut robot = nominal.clone();
+        let rf = &f.robot;
+        if let Some(r) = rf.wheel_radius {
+            robot.geometry.wheel_radius = c.positive("robot.wheel_radius", r)?;
+        }
+        if let Some(b) = rf.wheel_separation {
+            robot.geometry.wheel_separation = c.positive("robot.wheel_separation", b)?;
+        }
+        if let Some(m) = rf.mass {
+            robot.inertia.mass = c.positive("robot.mass", m)?;
+        }
+        c.non_negative("robot.payload", rf.payload)?;
+        c.finite("robot.payload_x", rf.payload_x)?;
+        if rf.payload > 0.0 {
+            add_point_mass(&mut robot, rf.payload, rf.payload_x);
+        }
+        // Overrides are re-checked in the robot's own terms, reported against the scenario.
+        robot.source = path.to_path_buf();
+        robot
+            .validate()
+            .map_err(|e| c.err(&format!("robot ({})", e.key), e.reason))?;
+
+        let controller_wheel_radius = match f.controller.wheel_radius {
+            Some(r) => c.positive("controller.wheel_radius", r)?,
+            None => nominal.geometry.wheel_radius,
+        };
+        let controller_wheel_separation = match f.controller.wheel_separation {
+            Some(b) => c.positive("controller.wheel_separation", b)?,
+            None => nominal.geometry.wheel_separation,
+        };
+        Ticker::new(clock, robot.wheel_speed_loop.rate_hz)
+            .map_err(|r| ConfigError::new(&asset_path, "wheel_speed_loop.rate_hz", r))?;
+
+        for (k, e) in f.expect.iter().enumerate() {
+            if e.min.is_none() && e.max.is_none() {
+                return Err(c.err(&format!("expect[{k}]"), "needs `min`, `max` or both"));
+            }
+            for (w, v) in [("min", e.min), ("max", e.max)] {
+                if let Some(v) = v {
+                    c.finite(&format!("expect[{k}].{w}"), v)?;
+                }
+            }
+        }
+        if f.monte_carlo.is_some_and(|mc| mc.seeds == 0) {
+            return Err(c.err("monte_carlo.seeds", "must be ≥ 1"));
+        }
+
+        Ok(Scenario {
+            name,
+            description: f.description,
+            source: path.to_path_buf(),
+            duration: f.duration,
+            seed: f.seed,
+            path_spec: f.path,
+            path: path_arc,
+            initial_pose: Pose::new(i.x, i.y, i.psi),
+            initial_state: ControllerState {
+                theta: i.theta,
+                omega_s: i.omega_s,
+            },
+            gains: g,
+            speed: f.controller.speed,
+            control_rate,
+            controller_wheel_radius,
+            controller_wheel_separation,
+            robot,
+            sensor: f.sensor,
+            env: TwinEnv {
+                physics_dt: f.physics.dt,
+                friction: f.physics.friction,
+                gravity: f.physics.gravity,
+                contact_model: f.physics.contact_model,
+                arena: f.arena,
+            },
+            expect: f.expect,
+            monte_carlo: f.monte_carlo,
+            tags: f.tags,
+        })
+    }
+
+    /// The physics clock.
+    pub fn clock(&self) -> Clock {
+        Clock::from_seconds(self.env.physics_dt).expect("validated on load")
+    }
+}
+
+/// Add a point mass on the centre line at body x, moving the COM and adding
+/// its parallel-axis inertia.
+fn add_point_mass(robot: &mut Robot, m: f64, x: f64) {
+    let i = &mut robot.inertia;
+    let total = i.mass + m;
+    let com_x = (i.mass * i.com_x + m * x) / total;
+    let com_y = i.mass * i.com_y / total;
+    // Parallel axis: both masses about the new COM.
+    i.yaw_inertia += i.mass * ((i.com_x - com_x).powi(2) + (i.com_y - com_y).powi(2))
+        + m * ((x - com_x).powi(2) + com_y.powi(2));
+    i.mass = total;
+    i.com_x = com_x;
+    i.com_y = com_y;
+}
+
+/// The paper scenario shipped with the crate.
+pub fn default_scenario_path() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/paper_table1.toml"
+    ))
+}

@@ -1,0 +1,254 @@
+//! The controller on the kinematic plant: the paper's claims, the Lyapunov
+//! oracle of the spec, speed profiles and bad input.
+
+mod common;
+
+use common::*;
+use garcia_twin::metrics::{self, summarize};
+use garcia_twin::profile::SpeedProfile;
+use garcia_twin::scenario::ControlRate;
+use garcia_twin::sim::Model;
+
+#[test]
+fn lyapunov_oracle_along_the_continuous_paper_run() {
+    let mut sc = paper();
+    sc.control_rate = ControlRate::Continuous;
+    sc.duration = 20.0;
+    let tr = run(&sc, Model::Kinematic);
+    let s = &tr.samples;
+    let dt = s[1].t() - s[0].t();
+    // Numerical dW/dt (central differences of W along the RK4 solution) against
+    // the closed-form Ẇ of the spec, away from any wrap of ψ_e.
+    let mut worst: f64 = 0.0;
+    for k in 1..s.len() - 1 {
+        let wraps = (s[k + 1].control.psi_e - s[k - 1].control.psi_e).abs() > 1.0;
+        if wraps {
+            continue;
+        }
+        let fd = (s[k + 1].control.w - s[k - 1].control.w) / (2.0 * dt);
+        let err = (fd - s[k].control.w_dot).abs() / (1.0 + s[k].control.w_dot.abs());
+        worst = worst.max(err);
+    }
+    assert!(
+        worst < 1e-4,
+        "dW/dt differs from the closed form by {worst:e} (relative)"
+    );
+    // Ẇ ≤ 0 whenever |ζ| < π/2, and W does not increase once |ζ| < π/2 holds.
+    let first = s
+        .iter()
+        .position(|r| r.control.zeta.abs() < std::f64::consts::FRAC_PI_2)
+        .expect("ζ enters (−π/2, π/2)");
+    assert!(
+        s[first..]
+            .iter()
+            .all(|r| r.control.zeta.abs() < std::f64::consts::FRAC_PI_2)
+    );
+    for k in first..s.len() - 1 {
+        assert!(
+            s[k].control.w_dot <= 1e-15,
+            "Ẇ = {} > 0 at t = {}",
+            s[k].control.w_dot,
+            s[k].t()
+        );
+        assert!(
+            s[k + 1].control.w <= s[k].control.w + 1e-12,
+            "W increased at t = {}: {} -> {}",
+            s[k].t(),
+            s[k].control.w,
+            s[k + 1].control.w
+        );
+    }
+    assert!(s.last().unwrap().control.w < 1e-3 * s[0].control.w);
+}
+
+fn check_paper_claims(sc: &garcia_twin::scenario::Scenario) {
+    let tr = run(sc, Model::Kinematic);
+    let m = summarize(
+        "kinematic",
+        sc.path.as_ref(),
+        &sc.speed,
+        &tr.samples,
+        0.02,
+        None,
+    );
+    let ts = m.settling_time_s.expect("settles");
+    assert!(ts < 10.0, "settling time {ts} s");
+    assert!(
+        m.final_reference_error_m < 1e-3,
+        "final error {} m",
+        m.final_reference_error_m
+    );
+    let v = m.mean_path_speed_m_s.unwrap();
+    assert!((v - 0.25).abs() < 0.0025, "path speed {v} m/s");
+    assert!(m.max_cross_track_m.unwrap() < 0.02);
+}
+
+#[test]
+fn paper_scenario_continuous_settles_and_tracks_the_speed() {
+    let mut sc = paper();
+    sc.control_rate = ControlRate::Continuous;
+    check_paper_claims(&sc);
+}
+
+#[test]
+fn paper_scenario_sampled_at_120_hz_settles_and_tracks_the_speed() {
+    let mut sc = paper();
+    sc.control_rate = ControlRate::Hz(120.0);
+    check_paper_claims(&sc);
+}
+
+#[test]
+fn zero_speed_stops_the_robot_on_the_path() {
+    let mut sc = paper();
+    sc.speed = SpeedProfile::Schedule(vec![[0.0, 0.25], [15.0, 0.25], [17.0, 0.0]]);
+    sc.duration = 30.0;
+    let tr = run(&sc, Model::Kinematic);
+    let end = tr.samples.last().unwrap();
+    assert!(end.speed() < 1e-3, "still moving at {} m/s", end.speed());
+    let ct = metrics::cross_track(sc.path.as_ref(), &tr.samples, 25.0);
+    assert!(
+        ct.iter().all(|&d| d < 5e-3),
+        "off the path by {:?}",
+        ct.iter().cloned().reduce(f64::max)
+    );
+    // θ has stopped too.
+    let at25 = tr.samples.iter().find(|s| s.t() >= 25.0).unwrap();
+    assert!((end.control.theta - at25.control.theta).abs() < 1e-3);
+    assert!(metrics::reference_error(end) < 5e-3);
+}
+
+#[test]
+fn negative_speed_follows_the_path_backwards() {
+    let mut sc = paper();
+    sc.speed = SpeedProfile::Constant(-0.25);
+    sc.duration = 30.0;
+    let tr = run(&sc, Model::Kinematic);
+    let m = summarize(
+        "kinematic",
+        sc.path.as_ref(),
+        &sc.speed,
+        &tr.samples,
+        0.02,
+        None,
+    );
+    assert!(m.settling_time_s.is_some());
+    assert!(m.final_reference_error_m < 1e-3);
+    let s = &tr.samples;
+    let later = &s[s.len() / 2..];
+    assert!(
+        later
+            .windows(2)
+            .all(|w| w[1].control.theta < w[0].control.theta),
+        "θ must decrease"
+    );
+    assert!((m.mean_path_speed_m_s.unwrap() - 0.25).abs() < 0.0025);
+}
+
+#[test]
+fn runs_are_deterministic() {
+    let sc = paper();
+    let a = run(&sc, Model::Kinematic);
+    let b = run(&sc, Model::Kinematic);
+    assert_eq!(a.samples, b.samples);
+}
+
+#[test]
+fn bad_scenarios_name_the_file_key_and_reason() {
+    let base = paper_text();
+    let cases: &[(&str, String, &str, &str)] = &[
+        (
+            "unknown_key",
+            base.replace("seed = 0", "seed = 0\nsede = 1"),
+            "sede",
+            "unknown field",
+        ),
+        (
+            "wrong_type",
+            base.replace("duration = 40.0", "duration = \"long\""),
+            "duration",
+            "invalid type",
+        ),
+        (
+            "zero_gain",
+            base.replace("k2 = 1.55", "k2 = 0.0"),
+            "controller.gains.k2",
+            "> 0",
+        ),
+        (
+            "negative_gain",
+            base.replace("gamma = 50.0", "gamma = -5.0"),
+            "controller.gains.gamma",
+            "> 0",
+        ),
+        (
+            "nan",
+            base.replace("x = 0.4946", "x = nan"),
+            "initial.x",
+            "finite",
+        ),
+        (
+            "inf_gain",
+            base.replace("k3 = 1.1", "k3 = inf"),
+            "controller.gains.k3",
+            "finite",
+        ),
+        (
+            "missing_robot",
+            base.replace("garcia.toml\"", "nonexistent.toml\""),
+            "robot.asset",
+            "does not exist",
+        ),
+        (
+            "bad_path",
+            base.replace("a = 1.0", "a = 0.0"),
+            "path.a",
+            "not regular",
+        ),
+        (
+            "rate_too_high",
+            base.replace("rate_hz = 120.0\nspeed", "rate_hz = 5000.0\nspeed"),
+            "controller.rate_hz",
+            "above the physics rate",
+        ),
+        (
+            "neg_friction",
+            base.replace("friction = 0.8", "friction = -0.1"),
+            "physics.friction",
+            ">= 0",
+        ),
+        (
+            "bad_schedule",
+            base.replace("speed = 0.25", "speed = [[1.0, 0.2], [0.5, 0.1]]"),
+            "controller.speed",
+            "increase",
+        ),
+    ];
+    for (name, text, key, reason) in cases {
+        let e = load_text(name, text).expect_err(name);
+        let msg = e.to_string();
+        assert!(
+            msg.contains(&format!("{name}.toml")),
+            "{name}: no file in `{msg}`"
+        );
+        assert_eq!(&e.key, key, "{name}: `{msg}`");
+        assert!(msg.contains(reason), "{name}: `{msg}` lacks `{reason}`");
+    }
+}
+
+#[test]
+fn bad_robot_assets_name_the_key() {
+    use garcia_twin::robot::Robot;
+    let text = std::fs::read_to_string(root().join("assets/garcia.toml")).unwrap();
+    let p = std::path::Path::new("bad.toml");
+    let e = Robot::from_toml(p, &text.replace("mass = 1.3", "mass = -1.3")).unwrap_err();
+    assert_eq!(e.key, "inertia.mass");
+    let e = Robot::from_toml(
+        p,
+        &text.replace("wheel_radius = 0.0508", "wheel_radius = 0.0"),
+    )
+    .unwrap_err();
+    assert_eq!(e.key, "geometry.wheel_radius");
+    let e =
+        Robot::from_toml(p, &text.replace("mass = \"estimated", "mass = \"guessed")).unwrap_err();
+    assert_eq!(e.key, "inertia.provenance.mass");
+}
