@@ -50,7 +50,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "HZ|continuous")]
     pub control_rate: Option<String>,
     /// Simulated duration [s] [default: the scenario's].
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
@@ -59,7 +59,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
     /// Settling tolerance on |Y_r(θ) − P| [m].
-    #[arg(long, value_name = "M", default_value_t = DEFAULT_SETTLE_TOL)]
+    #[arg(long, value_name = "M", default_value_t = DEFAULT_SETTLE_TOL, allow_negative_numbers = true)]
     pub settle_tol: f64,
     /// Seed of the sensor noise [default: the scenario's].
     #[arg(long)]
@@ -86,7 +86,7 @@ pub struct ValidateArgs {
     #[arg(long)]
     pub fast: bool,
     /// Settling tolerance on |Y_r(θ) − P| [m].
-    #[arg(long, value_name = "M", default_value_t = DEFAULT_SETTLE_TOL)]
+    #[arg(long, value_name = "M", default_value_t = DEFAULT_SETTLE_TOL, allow_negative_numbers = true)]
     pub settle_tol: f64,
 }
 

@@ -1,0 +1,170 @@
+//! The `garcia-twin` binary: outputs, flags and bad input.
+
+mod common;
+
+use std::process::Command;
+
+use common::*;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_garcia-twin"))
+}
+
+#[test]
+fn run_json_prints_one_object_with_the_summary_keys() {
+    let out = bin()
+        .args(["run", "--model", "kinematic", "--json", "--duration", "12"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(
+        stdout.trim().lines().count(),
+        1,
+        "one JSON object: {stdout}"
+    );
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    for key in [
+        "settling_time_s",
+        "final_reference_error_m",
+        "rms_cross_track_m",
+        "max_cross_track_m",
+        "mean_path_speed_m_s",
+        "speed_error_rms_m_s",
+        "theta_final",
+        "omega_s_final",
+        "max_abs_v_m_s",
+        "max_abs_omega_rad_s",
+        "duration_s",
+        "model",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert_eq!(v["model"], "kinematic");
+    assert_eq!(v["duration_s"], 12.0);
+    assert!(v["settling_time_s"].as_f64().unwrap() < 10.0);
+}
+
+#[test]
+fn csv_has_the_header_and_one_row_per_update() {
+    let dir = scratch("csv");
+    let csv = dir.join("run.csv");
+    let out = bin()
+        .args([
+            "run",
+            "--model",
+            "kinematic",
+            "--duration",
+            "2",
+            "--control-rate",
+            "50",
+            "--csv",
+        ])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,x,y,psi,theta,omega_s,v,omega,x_e,y_e,psi_e,zeta,W"
+    );
+    let rows: Vec<&str> = lines.collect();
+    // 50 Hz for 2 s, both ends included.
+    assert_eq!(rows.len(), 101);
+    assert!(rows[100].starts_with("2,"), "{}", rows[100]);
+    // Continuous mode: one row per 1 ms integration step.
+    let out = bin()
+        .args([
+            "run",
+            "--model",
+            "kinematic",
+            "--duration",
+            "0.5",
+            "--control-rate",
+            "continuous",
+            "--csv",
+        ])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert_eq!(
+        std::fs::read_to_string(&csv).unwrap().lines().count(),
+        1 + 501
+    );
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let dir = scratch("cli-bad");
+    let bad = dir.join("bad_gain.toml");
+    std::fs::write(&bad, paper_text().replace("k1 = 1.22", "k1 = -1.0")).unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["run".into(), bad.display().to_string()],
+            "controller.gains.k1",
+        ),
+        (
+            vec!["run".into(), "/nonexistent/scenario.toml".into()],
+            "cannot read scenario",
+        ),
+        (
+            vec!["run".into(), "--duration".into(), "-3".into()],
+            "--duration",
+        ),
+        (
+            vec!["run".into(), "--control-rate".into(), "fast".into()],
+            "--control-rate",
+        ),
+        (
+            vec!["run".into(), "--settle-tol".into(), "0".into()],
+            "--settle-tol",
+        ),
+        (
+            vec![
+                "run".into(),
+                "--model".into(),
+                "dynamic".into(),
+                "--control-rate".into(),
+                "continuous".into(),
+            ],
+            "continuous",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = bin().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: `{err}` lacks `{needle}`");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}
+
+#[test]
+fn a_fault_mid_run_stops_with_an_error_naming_the_time() {
+    let out = bin()
+        .args([
+            "run",
+            "--model",
+            "kinematic",
+            "--duration",
+            "5",
+            "--fault-at",
+            "2.5",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("non-finite measured pose at t = 2.5"), "{err}");
+}
