@@ -1,8 +1,48 @@
-//! The rapier2d physics twin of the Garcia. (Being written: see issue 3.)
+//! The rapier2d physics twin of the Garcia.
+//!
+//! The chassis is one dynamic rapier body seen from above (gravity zero in
+//! rapier; the wheel normal loads come from m g and the centre of mass). Each
+//! physics step:
+//!
+//! 1. the wheel-speed loop fires at its own rate ([`Ticker`]): it reads the
+//!    encoders, updates the odometry and sets the motor voltages (held);
+//! 2. each motor's torque advances its wheel spin (implicit in the back-EMF);
+//! 3. the caster's rolling resistance acts at its contact point;
+//! 4. the wheel contacts are solved at velocity level: the impulse that removes
+//!    each contact's slip (rolling and lateral), clamped to the friction circle
+//!    μ N Δt, iterated Gauss–Seidel over both wheels on local velocity copies;
+//! 5. the impulses are applied to the rapier body (`apply_impulse_at_point`
+//!    changes its velocity at once), and rapier integrates that velocity and
+//!    resolves chassis–arena contacts.
+//!
+//! The chassis pose and velocity are never set from the commands: only
+//! rapier's integration of the impulses moves it.
 
+mod contact;
+mod motor;
+mod wheel_loop;
+mod world;
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use rapier2d_f64::math::Vector;
 use serde::Deserialize;
 
+pub use contact::{NormalLoads, normal_loads};
+pub use motor::DcMotor;
+pub use world::{BareRapier, bare_rapier_step_world};
+
+use self::contact::{BodyVel, WheelContact, caster_force, solve_wheels};
+use self::wheel_loop::{Encoder, Odometry, SpeedPi};
+use self::world::{CHASSIS_TAG, RapierWorld};
 use crate::arena::Arena;
+use crate::error::Checker;
+use crate::geometry::Pose;
+use crate::plant::{DynamicSummary, Plant, PlantCommand};
+use crate::robot::Robot;
+use crate::schedule::{Clock, Ticker};
+use crate::trace::{Collision, Event, EventKind, WheelSignals};
 
 /// Wheel–floor contact model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
@@ -26,4 +66,472 @@ pub struct TwinEnv {
     pub gravity: f64,
     pub contact_model: ContactModel,
     pub arena: Arena,
+}
+
+impl Default for TwinEnv {
+    /// 1 ms steps, μ = 0.7 (rubber on a lab floor), g = 9.81, no obstacles.
+    fn default() -> Self {
+        Self {
+            physics_dt: 1e-3,
+            friction: 0.7,
+            gravity: 9.81,
+            contact_model: ContactModel::Constraint,
+            arena: Arena::default(),
+        }
+    }
+}
+
+/// Most Gauss–Seidel sweeps over the two wheel contacts per step.
+const MAX_CONTACT_ITERATIONS: u32 = 20;
+/// Caster rolling resistance fades linearly below this contact speed [m/s].
+const CASTER_V_EPS: f64 = 5e-3;
+/// A chassis–arena contact point closer than this counts as touching [m]
+/// (rapier also reports speculative contacts up to its prediction distance).
+const TOUCH_DISTANCE: f64 = 1e-4;
+/// A wheel must grip this long before a new slide is a new slip onset [s].
+const SLIP_RELEASE_S: f64 = 0.1;
+
+/// The physics twin: a [`Plant`] moved only by forces.
+pub struct Twin {
+    rw: RapierWorld,
+    clock: Clock,
+    loop_ticker: Ticker,
+    /// Physics steps taken.
+    k: u64,
+    dt: f64,
+    // Robot constants.
+    radius: f64,
+    separation: f64,
+    spin_inertia: f64,
+    max_wheel_speed: f64,
+    inv_mass: f64,
+    inv_inertia: f64,
+    caster_x: f64,
+    caster_resistance: f64,
+    motor: DcMotor,
+    loads: NormalLoads,
+    friction: f64,
+    encoder: Encoder,
+    // Wheel state, [left, right].
+    pi: [SpeedPi; 2],
+    omega: [f64; 2],
+    angle: [f64; 2],
+    set: [f64; 2],
+    voltage: [f64; 2],
+    torque: [f64; 2],
+    slip: [[f64; 2]; 2],
+    last_contact_iterations: u32,
+    // Encoder memory of the last loop update.
+    last_read: [f64; 2],
+    last_loop_step: Option<u64>,
+    odometry: Odometry,
+    // Event state.
+    motor_saturated: bool,
+    sliding: [bool; 2],
+    gripping_steps: [u64; 2],
+    release_steps: u64,
+    touching: Vec<bool>,
+    touching_now: Vec<bool>,
+    events: Vec<Event>,
+    collisions: Vec<Collision>,
+    // Run statistics.
+    loop_updates: u64,
+    loop_saturated: u64,
+    slip_steps: u64,
+    max_lateral_slip: f64,
+}
+
+impl std::fmt::Debug for Twin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Twin")
+            .field("step", &self.k)
+            .field("pose", &self.pose())
+            .field("omega", &self.omega)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Twin {
+    /// Build the twin with P at `initial`, at rest.
+    pub fn new(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Twin> {
+        robot.validate()?;
+        let clock = Clock::from_seconds(env.physics_dt)
+            .map_err(|e| anyhow::anyhow!("twin `physics_dt`: {e}"))?;
+        if !(env.friction.is_finite() && env.friction >= 0.0) {
+            bail!(
+                "twin `friction`: μ must be a finite number >= 0, got {}",
+                env.friction
+            );
+        }
+        if !(env.gravity.is_finite() && env.gravity > 0.0) {
+            bail!(
+                "twin `gravity`: must be a finite number > 0, got {}",
+                env.gravity
+            );
+        }
+        if env.contact_model == ContactModel::SlipTyre {
+            bail!("twin `contact_model`: `slip_tyre` is not implemented yet; use `constraint`");
+        }
+        let loop_ticker = Ticker::new(clock, robot.wheel_speed_loop.rate_hz)
+            .map_err(|e| anyhow::anyhow!("`wheel_speed_loop.rate_hz`: {e}"))?;
+        env.arena
+            .validate(&Checker::new(Path::new("<twin arena>")))
+            .context("twin arena")?;
+        let loads = normal_loads(robot, env.gravity)?;
+        let rw = RapierWorld::new(robot, env, initial)?;
+        let motor = DcMotor::from_robot(robot);
+        let pi = SpeedPi::from_robot(robot, &motor);
+        let n = env.arena.obstacles.len();
+        Ok(Twin {
+            rw,
+            clock,
+            loop_ticker,
+            k: 0,
+            dt: clock.dt(),
+            radius: robot.geometry.wheel_radius,
+            separation: robot.geometry.wheel_separation,
+            spin_inertia: robot.wheel_spin_inertia(),
+            max_wheel_speed: robot.max_wheel_angular_speed(),
+            inv_mass: 1.0 / robot.inertia.mass,
+            inv_inertia: 1.0 / robot.inertia.yaw_inertia,
+            caster_x: robot.wheels.caster_x,
+            caster_resistance: robot.wheels.caster_rolling_resistance * loads.caster,
+            motor,
+            loads,
+            friction: env.friction,
+            encoder: Encoder::from_robot(robot),
+            pi: [pi; 2],
+            omega: [0.0; 2],
+            angle: [0.0; 2],
+            set: [0.0; 2],
+            voltage: [0.0; 2],
+            torque: [0.0; 2],
+            slip: [[0.0; 2]; 2],
+            last_contact_iterations: 0,
+            last_read: [0.0; 2],
+            last_loop_step: None,
+            odometry: Odometry {
+                pose: initial,
+                r: robot.geometry.wheel_radius,
+                b: robot.geometry.wheel_separation,
+            },
+            motor_saturated: false,
+            sliding: [false; 2],
+            gripping_steps: [0; 2],
+            release_steps: clock.steps_in(SLIP_RELEASE_S).max(1),
+            touching: vec![false; n],
+            touching_now: vec![false; n],
+            events: Vec::new(),
+            collisions: Vec::new(),
+            loop_updates: 0,
+            loop_saturated: 0,
+            slip_steps: 0,
+            max_lateral_slip: 0.0,
+        })
+    }
+
+    /// The static normal loads of the wheels and the caster [N].
+    pub fn normal_loads(&self) -> NormalLoads {
+        self.loads
+    }
+
+    /// Physics steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.k
+    }
+
+    /// Gauss–Seidel sweeps the last contact solve took.
+    pub fn last_contact_iterations(&self) -> u32 {
+        self.last_contact_iterations
+    }
+
+    /// Yaw rate of the chassis [rad/s].
+    pub fn yaw_rate(&self) -> f64 {
+        self.rw.world.bodies[self.rw.chassis].angvel()
+    }
+
+    /// Wheel-speed loop update: read the encoders, dead-reckon, set the voltages.
+    fn loop_update(&mut self) {
+        let k = self.k;
+        let read = [
+            self.encoder.read(self.angle[0]),
+            self.encoder.read(self.angle[1]),
+        ];
+        let (period, d) = match self.last_loop_step {
+            Some(k0) => (
+                (k - k0) as f64 * self.dt,
+                [read[0] - self.last_read[0], read[1] - self.last_read[1]],
+            ),
+            None => (self.loop_ticker.period(), [0.0; 2]),
+        };
+        if self.last_loop_step.is_some() {
+            self.odometry.update(d[0], d[1]);
+        }
+        let mut saturated = [false; 2];
+        for i in 0..2 {
+            let measured = match self.encoder.rad_per_tick {
+                Some(_) => d[i] / period,
+                None => self.omega[i],
+            };
+            let out = self.pi[i].update(self.set[i], measured, period, &self.motor, self.omega[i]);
+            self.voltage[i] = out.voltage;
+            saturated[i] = out.saturated;
+        }
+        self.last_read = read;
+        self.last_loop_step = Some(k);
+        self.loop_updates += 1;
+        let any = saturated[0] || saturated[1];
+        if any {
+            self.loop_saturated += 1;
+            if !self.motor_saturated {
+                let which = match saturated {
+                    [true, true] => "both motors",
+                    [true, false] => "left motor",
+                    _ => "right motor",
+                };
+                self.events.push(Event {
+                    t_ns: self.clock.t_ns(k),
+                    kind: EventKind::Saturation,
+                    message: format!(
+                        "{which} saturated (voltage {:.2} V / {:.2} V)",
+                        self.voltage[0], self.voltage[1]
+                    ),
+                });
+            }
+        }
+        self.motor_saturated = any;
+    }
+
+    /// Chassis–arena contacts after the rapier step; records contact starts.
+    fn detect_collisions(&mut self) {
+        if self.touching.is_empty() {
+            return;
+        }
+        self.touching_now.fill(false);
+        let w = &self.rw.world;
+        let t_ns = self.clock.t_ns(self.k + 1);
+        for pair in w.narrow_phase.contact_pairs_with(self.rw.chassis_collider) {
+            let other = if pair.collider1 == self.rw.chassis_collider {
+                pair.collider2
+            } else {
+                pair.collider1
+            };
+            let Some(oc) = w.colliders.get(other) else {
+                continue;
+            };
+            if oc.user_data == CHASSIS_TAG {
+                continue;
+            }
+            let idx = oc.user_data as usize;
+            let mut deepest: Option<(f64, Vector)> = None;
+            for m in pair.manifolds() {
+                for p in &m.points {
+                    if p.dist <= TOUCH_DISTANCE && deepest.is_none_or(|(d, _)| p.dist < d) {
+                        let c1 = &w.colliders[pair.collider1];
+                        deepest = Some((p.dist, c1.position() * p.local_p1));
+                    }
+                }
+            }
+            if let Some((_, point)) = deepest {
+                self.touching_now[idx] = true;
+                if !self.touching[idx] {
+                    let t_s = t_ns as f64 * 1e-9;
+                    self.collisions.push(Collision {
+                        t_s,
+                        x: point.x,
+                        y: point.y,
+                    });
+                    self.events.push(Event {
+                        t_ns,
+                        kind: EventKind::Collision,
+                        message: format!(
+                            "chassis hit arena obstacle {idx} at ({:.3}, {:.3}) m",
+                            point.x, point.y
+                        ),
+                    });
+                }
+            }
+        }
+        std::mem::swap(&mut self.touching, &mut self.touching_now);
+    }
+
+    /// Slip statistics and slip-onset events (with hysteresis) for this step.
+    fn record_slip(&mut self, sliding: [bool; 2]) {
+        if sliding[0] || sliding[1] {
+            self.slip_steps += 1;
+        }
+        for i in 0..2 {
+            self.max_lateral_slip = self.max_lateral_slip.max(self.slip[i][1].abs());
+            if sliding[i] {
+                if !self.sliding[i] {
+                    self.sliding[i] = true;
+                    self.events.push(Event {
+                        t_ns: self.clock.t_ns(self.k),
+                        kind: EventKind::SlipOnset,
+                        message: format!(
+                            "{} wheel slides (slip {:.3} m/s along, {:.3} m/s across)",
+                            ["left", "right"][i],
+                            self.slip[i][0],
+                            self.slip[i][1]
+                        ),
+                    });
+                }
+                self.gripping_steps[i] = 0;
+            } else if self.sliding[i] {
+                self.gripping_steps[i] += 1;
+                if self.gripping_steps[i] >= self.release_steps {
+                    self.sliding[i] = false;
+                }
+            }
+        }
+    }
+}
+
+impl Plant for Twin {
+    fn set_command(&mut self, cmd: &PlantCommand) {
+        let lim = self.max_wheel_speed;
+        self.set = cmd.wheel_speeds.map(|w| {
+            if w.is_finite() {
+                w.clamp(-lim, lim)
+            } else {
+                0.0
+            }
+        });
+    }
+
+    fn step(&mut self) {
+        if self.loop_ticker.fires(self.k) {
+            self.loop_update();
+        }
+        // Motors act on the wheel spins first (semi-implicit).
+        for i in 0..2 {
+            let u =
+                self.motor
+                    .advance_spin(self.voltage[i], self.omega[i], self.spin_inertia, self.dt);
+            self.omega[i] = u.omega;
+            self.torque[i] = u.torque;
+        }
+        let rb = &self.rw.world.bodies[self.rw.chassis];
+        let pos = *rb.position();
+        let mut body = BodyVel {
+            inv_mass: self.inv_mass,
+            inv_inertia: self.inv_inertia,
+            com: rb.center_of_mass(),
+            linvel: rb.linvel(),
+            angvel: rb.angvel(),
+        };
+        let t = pos.rotation.transform_vector(Vector::X);
+        let n = t.perp();
+        // Caster rolling resistance, from the velocity before the wheel solve.
+        let caster_point = pos * Vector::new(self.caster_x, 0.0);
+        let caster_impulse = caster_force(
+            self.caster_resistance,
+            body.velocity_at(caster_point),
+            CASTER_V_EPS,
+        ) * self.dt;
+        body.apply_impulse(caster_impulse, caster_point);
+        let half = 0.5 * self.separation;
+        let contacts: [WheelContact; 2] = std::array::from_fn(|i| WheelContact {
+            point: pos * Vector::new(0.0, if i == 0 { half } else { -half }),
+            t,
+            n,
+            limit: self.friction * self.loads.wheel[i] * self.dt,
+        });
+        let sol = solve_wheels(
+            &mut body,
+            &mut self.omega,
+            &contacts,
+            self.radius,
+            self.spin_inertia,
+            MAX_CONTACT_ITERATIONS,
+        );
+        self.slip = sol.slip;
+        self.last_contact_iterations = sol.iterations;
+        let rb = &mut self.rw.world.bodies[self.rw.chassis];
+        rb.apply_impulse_at_point(caster_impulse, caster_point, true);
+        for (c, j) in contacts.iter().zip(sol.impulse) {
+            rb.apply_impulse_at_point(t * j[0] + n * j[1], c.point, true);
+        }
+        self.rw.step();
+        for i in 0..2 {
+            self.angle[i] += self.omega[i] * self.dt;
+        }
+        self.detect_collisions();
+        self.record_slip(sol.sliding);
+        self.k += 1;
+    }
+
+    fn pose(&self) -> Pose {
+        let p = self.rw.world.bodies[self.rw.chassis].position();
+        Pose::new(p.translation.x, p.translation.y, p.rotation.angle())
+    }
+
+    fn velocity(&self) -> [f64; 2] {
+        let rb = &self.rw.world.bodies[self.rw.chassis];
+        let v = rb.velocity_at_point(rb.position().translation);
+        [v.x, v.y]
+    }
+
+    fn odometry(&self) -> Option<Pose> {
+        Some(self.odometry.pose)
+    }
+
+    fn wheels(&self) -> Option<WheelSignals> {
+        Some(WheelSignals {
+            command: self.set,
+            speed: self.omega,
+            torque: self.torque,
+            voltage: self.voltage,
+            slip_longitudinal: [self.slip[0][0], self.slip[1][0]],
+            slip_lateral: [self.slip[0][1], self.slip[1][1]],
+        })
+    }
+
+    fn drain_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    fn dynamic_summary(&self) -> Option<DynamicSummary> {
+        let frac = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        Some(DynamicSummary {
+            max_lateral_slip_m_s: self.max_lateral_slip,
+            slip_time_fraction: frac(self.slip_steps, self.k),
+            wheel_saturation_fraction: frac(self.loop_saturated, self.loop_updates),
+            collisions: self.collisions.clone(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rapier_mass_properties_are_the_assets() {
+        let robot = Robot::garcia();
+        let twin = Twin::new(&robot, &TwinEnv::default(), Pose::new(1.0, 2.0, 0.5)).unwrap();
+        let rb = &twin.rw.world.bodies[twin.rw.chassis];
+        assert!((rb.mass() - robot.inertia.mass).abs() < 1e-12);
+        let mp = rb.mass_properties();
+        assert!((mp.effective_world_inv_inertia - 1.0 / robot.inertia.yaw_inertia).abs() < 1e-9);
+        let com = rb.center_of_mass();
+        let (s, c) = 0.5f64.sin_cos();
+        let (cx, cy) = (robot.inertia.com_x, robot.inertia.com_y);
+        assert!((com.x - (1.0 + c * cx - s * cy)).abs() < 1e-12);
+        assert!((com.y - (2.0 + s * cx + c * cy)).abs() < 1e-12);
+        let p = twin.pose();
+        assert!((p.x - 1.0).abs() < 1e-12 && (p.y - 2.0).abs() < 1e-12);
+        assert!((p.psi - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn at_rest_stays_at_rest() {
+        let robot = Robot::garcia();
+        let mut twin = Twin::new(&robot, &TwinEnv::default(), Pose::default()).unwrap();
+        for _ in 0..500 {
+            twin.step();
+        }
+        assert_eq!(twin.pose(), Pose::default());
+        assert_eq!(twin.velocity(), [0.0, 0.0]);
+    }
 }

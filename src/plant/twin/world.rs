@@ -1,0 +1,122 @@
+//! The rapier world: the chassis as one dynamic body, the arena as static colliders.
+
+use anyhow::{Context, Result, bail};
+use rapier2d_f64::math::Vector;
+use rapier2d_f64::prelude::{
+    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, RigidBodyBuilder,
+    RigidBodyHandle,
+};
+
+use super::TwinEnv;
+use crate::arena::Obstacle;
+use crate::geometry::Pose;
+use crate::robot::Robot;
+
+/// Marks the chassis collider in `user_data`; obstacles carry their index.
+pub const CHASSIS_TAG: u128 = u128::MAX;
+
+/// The rapier side of the twin.
+pub struct RapierWorld {
+    pub world: PhysicsWorld,
+    pub chassis: RigidBodyHandle,
+    pub chassis_collider: ColliderHandle,
+}
+
+impl RapierWorld {
+    pub fn new(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Self> {
+        if !initial.is_finite() {
+            bail!("initial pose must be finite, got {initial:?}");
+        }
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::ZERO;
+        world.integration_parameters.dt = env.physics_dt;
+        // Recycled contact pairs keep stale points (up to 5 cm off); the
+        // collision report needs the current distances.
+        world.integration_parameters.contact_recycling = false;
+        let g = &robot.geometry;
+        let m = &robot.inertia;
+        // Body origin = P, the axle midpoint; the mass properties are set
+        // explicitly and the collider has zero density so it adds nothing.
+        let body = RigidBodyBuilder::dynamic()
+            .translation(Vector::new(initial.x, initial.y))
+            .rotation(initial.psi)
+            .linear_damping(0.0)
+            .angular_damping(0.0)
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(
+                Vector::new(m.com_x, m.com_y),
+                m.mass,
+                m.yaw_inertia,
+            ));
+        let centre_x = g.axle_to_nose - 0.5 * g.length;
+        let collider = ColliderBuilder::cuboid(0.5 * g.length, 0.5 * g.width)
+            .translation(Vector::new(centre_x, 0.0))
+            .density(0.0)
+            .user_data(CHASSIS_TAG);
+        let (chassis, chassis_collider) = world.insert(body, collider);
+        for (i, o) in env.arena.obstacles.iter().enumerate() {
+            let c = obstacle_collider(o)
+                .with_context(|| format!("arena.obstacles[{i}]"))?
+                .user_data(i as u128);
+            world.insert_collider(c, None);
+        }
+        // A zero-dt step only applies the user changes (mass properties, poses).
+        world.integration_parameters.dt = 0.0;
+        world.step();
+        world.integration_parameters.dt = env.physics_dt;
+        Ok(Self {
+            world,
+            chassis,
+            chassis_collider,
+        })
+    }
+
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+}
+
+fn obstacle_collider(o: &Obstacle) -> Result<ColliderBuilder> {
+    Ok(match o {
+        Obstacle::Rectangle {
+            center,
+            size,
+            angle,
+        } => ColliderBuilder::cuboid(0.5 * size[0], 0.5 * size[1])
+            .translation(Vector::new(center[0], center[1]))
+            .rotation(*angle),
+        Obstacle::Circle { center, radius } => {
+            ColliderBuilder::ball(*radius).translation(Vector::new(center[0], center[1]))
+        }
+        Obstacle::Polygon { points } => {
+            let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p[0], p[1])).collect();
+            ColliderBuilder::convex_polyline(pts)
+                .context("not a valid convex polygon (counter-clockwise, non-degenerate)")?
+        }
+    })
+}
+
+/// The same body and colliders as the twin, stepped by rapier alone (no wheel
+/// contacts, motors or inner loop): the baseline for the twin's step cost.
+pub struct BareRapier {
+    world: RapierWorld,
+}
+
+impl BareRapier {
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+
+    pub fn pose(&self) -> Pose {
+        let b = &self.world.world.bodies[self.world.chassis];
+        let p = b.position();
+        Pose::new(p.translation.x, p.translation.y, p.rotation.angle())
+    }
+}
+
+/// Build the twin's rapier world (same body, colliders and `dt`) for stepping alone.
+pub fn bare_rapier_step_world(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<BareRapier> {
+    Ok(BareRapier {
+        world: RapierWorld::new(robot, env, initial)?,
+    })
+}

@@ -1,0 +1,353 @@
+//! Behaviour of the rapier physics twin: kinematics while friction holds,
+//! sliding when it does not, the motor limit, collisions and bad input.
+
+use std::path::Path;
+
+use garcia_twin::arena::{Arena, Obstacle};
+use garcia_twin::geometry::Pose;
+use garcia_twin::plant::twin::{ContactModel, Twin, TwinEnv};
+use garcia_twin::plant::{Plant, PlantCommand};
+use garcia_twin::robot::Robot;
+use garcia_twin::trace::EventKind;
+
+const GARCIA_TOML: &str = include_str!("../assets/garcia.toml");
+
+fn cmd(left: f64, right: f64) -> PlantCommand {
+    PlantCommand {
+        wheel_speeds: [left, right],
+        ..PlantCommand::default()
+    }
+}
+
+fn twin(robot: &Robot, env: &TwinEnv) -> Twin {
+    Twin::new(robot, env, Pose::default()).expect("valid twin")
+}
+
+fn run(t: &mut Twin, c: PlantCommand, seconds: f64) {
+    t.set_command(&c);
+    for _ in 0..(seconds * 1000.0).round() as u64 {
+        t.step();
+    }
+}
+
+fn ideal_encoders() -> Robot {
+    let mut r = Robot::garcia();
+    r.wheel_speed_loop.encoder_ticks_per_rev = None;
+    r
+}
+
+/// Circumcircle radius of three points.
+fn circumradius(a: Pose, b: Pose, c: Pose) -> f64 {
+    let (ab, bc, ca) = (
+        (a.x - b.x).hypot(a.y - b.y),
+        (b.x - c.x).hypot(b.y - c.y),
+        (c.x - a.x).hypot(c.y - a.y),
+    );
+    let area2 = ((b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)).abs();
+    ab * bc * ca / (2.0 * area2)
+}
+
+#[test]
+fn equal_commands_drive_straight_at_r_omega() {
+    for robot in [ideal_encoders(), Robot::garcia()] {
+        let r = robot.geometry.wheel_radius;
+        let mut t = twin(&robot, &TwinEnv::default());
+        let w = 8.0;
+        run(&mut t, cmd(w, w), 2.0);
+        let p0 = t.pose();
+        run(&mut t, cmd(w, w), 1.0);
+        let p1 = t.pose();
+        let speed = (p1.x - p0.x) / 1.0;
+        assert!(
+            (speed - r * w).abs() < 0.005 * r * w,
+            "speed {speed} vs r ω = {}",
+            r * w
+        );
+        let quantised = robot.wheel_speed_loop.encoder_ticks_per_rev.is_some();
+        // Ideal encoders: exactly straight. Quantised encoders: the two loops
+        // see ticks at slightly different times; the drift stays sub-millimetre.
+        let (tol_y, tol_psi) = if quantised {
+            (1e-3, 2e-3)
+        } else {
+            (1e-9, 1e-9)
+        };
+        assert!(p1.y.abs() < tol_y, "lateral drift {} m", p1.y);
+        assert!(p1.psi.abs() < tol_psi, "heading drift {} rad", p1.psi);
+        let wheels = t.wheels().unwrap();
+        for i in 0..2 {
+            assert!(wheels.slip_lateral[i].abs() < 1e-9);
+        }
+        let s = t.dynamic_summary().unwrap();
+        assert!(s.collisions.is_empty());
+        assert!(s.max_lateral_slip_m_s < 1e-6, "{s:?}");
+    }
+}
+
+#[test]
+fn opposite_commands_turn_on_the_spot() {
+    let robot = ideal_encoders();
+    let (r, b) = (robot.geometry.wheel_radius, robot.geometry.wheel_separation);
+    let mut t = twin(&robot, &TwinEnv::default());
+    let w = 6.0;
+    run(&mut t, cmd(-w, w), 1.0);
+    // The spin-up moves P a little (the centre of mass behind the axle needs
+    // a centripetal push from the wheels); then P stays put but for rapier's
+    // O(dt²) wobble (it integrates the centre of mass along the tangent).
+    let p0 = t.pose();
+    assert!(p0.x.hypot(p0.y) < 5e-3, "P moved to ({}, {})", p0.x, p0.y);
+    run(&mut t, cmd(-w, w), 1.0);
+    let expected = r * 2.0 * w / b;
+    let yaw = t.yaw_rate();
+    assert!(
+        (yaw - expected).abs() < 0.005 * expected,
+        "yaw {yaw} vs {expected}"
+    );
+    let p = t.pose();
+    assert!(
+        (p.x - p0.x).hypot(p.y - p0.y) < 3e-4,
+        "P moved from {p0:?} to {p:?}"
+    );
+    // After rapier's step P carries one step of the centre of mass's
+    // centripetal acceleration (ω² d dt ≈ 0.35 mm/s), removed by the next solve.
+    let v = t.velocity();
+    assert!(v[0].hypot(v[1]) < 1e-3, "v_P = {v:?}");
+}
+
+#[test]
+fn constant_difference_turns_at_the_kinematic_radius() {
+    for robot in [ideal_encoders(), Robot::garcia()] {
+        let b = robot.geometry.wheel_separation;
+        let (wl, wr) = (6.0, 10.0);
+        let kinematic = b / 2.0 * (wr + wl) / (wr - wl);
+        let mut t = twin(&robot, &TwinEnv::default());
+        run(&mut t, cmd(wl, wr), 1.5);
+        let a = t.pose();
+        run(&mut t, cmd(wl, wr), 0.3);
+        let m = t.pose();
+        run(&mut t, cmd(wl, wr), 0.3);
+        let c = t.pose();
+        let radius = circumradius(a, m, c);
+        assert!(
+            (radius - kinematic).abs() < 0.01 * kinematic,
+            "radius {radius} vs kinematic {kinematic}"
+        );
+        let v = t.velocity();
+        let inst = v[0].hypot(v[1]) / t.yaw_rate();
+        assert!((inst - kinematic).abs() < 0.01 * kinematic, "v/ω {inst}");
+    }
+}
+
+#[test]
+fn frictionless_floor_moves_nothing() {
+    let env = TwinEnv {
+        friction: 0.0,
+        ..TwinEnv::default()
+    };
+    let mut t = twin(&Robot::garcia(), &env);
+    run(&mut t, cmd(10.0, 12.0), 1.0);
+    assert_eq!(t.pose(), Pose::default());
+    assert_eq!(t.velocity(), [0.0, 0.0]);
+    let w = t.wheels().unwrap();
+    assert!(
+        w.speed[0] > 5.0 && w.speed[1] > 5.0,
+        "wheels spin: {:?}",
+        w.speed
+    );
+    // The encoders believe the robot drove away: odometry is not the truth.
+    let odo = t.odometry().unwrap();
+    assert!(odo.x > 0.2, "odometry {odo:?}");
+    let s = t.dynamic_summary().unwrap();
+    assert!(s.slip_time_fraction > 0.99, "{s:?}");
+}
+
+#[test]
+fn low_friction_aggressive_turn_slides_sideways() {
+    let env = TwinEnv {
+        friction: 0.05,
+        ..TwinEnv::default()
+    };
+    let mut t = twin(&Robot::garcia(), &env);
+    run(&mut t, cmd(-10.0, 19.0), 2.0);
+    let s = t.dynamic_summary().unwrap();
+    assert!(s.slip_time_fraction > 0.5, "{s:?}");
+    assert!(s.max_lateral_slip_m_s > 0.02, "{s:?}");
+    let events = t.drain_events();
+    let onsets = events
+        .iter()
+        .filter(|e| e.kind == EventKind::SlipOnset)
+        .count();
+    assert!((1..=4).contains(&onsets), "slip onsets: {events:?}");
+    // The same command on a grippy floor does not slide sideways.
+    let mut t = twin(&Robot::garcia(), &TwinEnv::default());
+    run(&mut t, cmd(-10.0, 19.0), 2.0);
+    let s = t.dynamic_summary().unwrap();
+    assert!(s.max_lateral_slip_m_s < 1e-3, "{s:?}");
+}
+
+#[test]
+fn full_voltage_reaches_the_no_load_speed() {
+    let mut robot = Robot::garcia();
+    robot.wheels.max_wheel_speed = 5.0;
+    let r = robot.geometry.wheel_radius;
+    let top = robot.no_load_wheel_speed() * r;
+    let mut t = twin(&robot, &TwinEnv::default());
+    run(&mut t, cmd(1e3, 1e3), 3.0);
+    let p0 = t.pose();
+    run(&mut t, cmd(1e3, 1e3), 1.0);
+    let speed = t.pose().x - p0.x;
+    assert!(
+        (speed - top).abs() < 0.01 * top,
+        "top speed {speed} vs no-load {top}"
+    );
+    let w = t.wheels().unwrap();
+    assert_eq!(w.voltage, [robot.motor.battery_voltage; 2]);
+    assert_eq!(w.command, [robot.max_wheel_angular_speed(); 2]);
+    let s = t.dynamic_summary().unwrap();
+    assert!(s.wheel_saturation_fraction > 0.99, "{s:?}");
+    let events = t.drain_events();
+    assert_eq!(
+        events
+            .iter()
+            .filter(|e| e.kind == EventKind::Saturation)
+            .count(),
+        1,
+        "{events:?}"
+    );
+}
+
+#[test]
+fn identical_runs_are_bit_identical() {
+    let go = || {
+        let mut t = twin(&Robot::garcia(), &TwinEnv::default());
+        for k in 0..3000u64 {
+            if k % 10 == 0 {
+                let s = (k as f64 * 1e-3).sin();
+                t.set_command(&cmd(8.0 + 6.0 * s, 8.0 - 6.0 * s));
+            }
+            t.step();
+        }
+        (t.pose(), t.odometry().unwrap(), t.wheels().unwrap())
+    };
+    let (a, b) = (go(), go());
+    assert_eq!(a.0.x.to_bits(), b.0.x.to_bits());
+    assert_eq!(a.0.y.to_bits(), b.0.y.to_bits());
+    assert_eq!(a.0.psi.to_bits(), b.0.psi.to_bits());
+    assert_eq!(a, b);
+    assert!(a.0.x.hypot(a.0.y) > 0.2, "it moved: {:?}", a.0);
+}
+
+#[test]
+fn odometry_tracks_the_truth_while_friction_holds() {
+    let mut t = twin(&Robot::garcia(), &TwinEnv::default());
+    run(&mut t, cmd(6.0, 9.0), 3.0);
+    let (p, o) = (t.pose(), t.odometry().unwrap());
+    assert!(
+        (p.x - o.x).hypot(p.y - o.y) < 0.01,
+        "truth {p:?} odometry {o:?}"
+    );
+    assert!((p.psi - o.psi).abs() < 0.02);
+    assert_ne!(p, o);
+}
+
+#[test]
+fn driving_into_a_wall_collides_and_stops() {
+    let face = 1.0;
+    let env = TwinEnv {
+        arena: Arena {
+            obstacles: vec![Obstacle::Rectangle {
+                center: [face + 0.05, 0.0],
+                size: [0.1, 2.0],
+                angle: 0.0,
+            }],
+        },
+        ..TwinEnv::default()
+    };
+    let robot = Robot::garcia();
+    let nose = robot.geometry.axle_to_nose;
+    let mut t = twin(&robot, &env);
+    t.set_command(&cmd(12.0, 12.0));
+    let mut max_x: f64 = 0.0;
+    for _ in 0..4000 {
+        t.step();
+        max_x = max_x.max(t.pose().x);
+    }
+    let s = t.dynamic_summary().unwrap();
+    assert!(!s.collisions.is_empty(), "no collision recorded");
+    let c = s.collisions[0];
+    assert!((c.x - face).abs() < 0.01, "contact at {c:?}");
+    assert!(c.y.abs() <= robot.geometry.width / 2.0 + 1e-6);
+    assert!(c.t_s > 1.0 && c.t_s < 3.0, "{c:?}");
+    assert!(max_x + nose < face + 0.01, "nose reached {}", max_x + nose);
+    let events = t.drain_events();
+    assert!(events.iter().any(|e| e.kind == EventKind::Collision));
+}
+
+fn err_of(robot: &Robot, env: &TwinEnv) -> String {
+    format!("{:#}", Twin::new(robot, env, Pose::default()).unwrap_err())
+}
+
+#[test]
+fn bad_input_is_a_clear_error() {
+    let robot = Robot::garcia();
+    let env = TwinEnv::default();
+    let e = err_of(
+        &robot,
+        &TwinEnv {
+            friction: -0.1,
+            ..env.clone()
+        },
+    );
+    assert!(e.contains("friction"), "{e}");
+    let e = err_of(
+        &robot,
+        &TwinEnv {
+            friction: f64::NAN,
+            ..env.clone()
+        },
+    );
+    assert!(e.contains("friction"), "{e}");
+    let e = err_of(
+        &robot,
+        &TwinEnv {
+            gravity: 0.0,
+            ..env.clone()
+        },
+    );
+    assert!(e.contains("gravity"), "{e}");
+    let e = err_of(
+        &robot,
+        &TwinEnv {
+            physics_dt: 1.5e-9,
+            ..env.clone()
+        },
+    );
+    assert!(e.contains("physics_dt") && e.contains("nanoseconds"), "{e}");
+    let mut fast = robot.clone();
+    fast.wheel_speed_loop.rate_hz = 2000.0;
+    let e = err_of(&fast, &env);
+    assert!(
+        e.contains("wheel_speed_loop.rate_hz") && e.contains("above the physics rate"),
+        "{e}"
+    );
+    let e = err_of(
+        &robot,
+        &TwinEnv {
+            contact_model: ContactModel::SlipTyre,
+            ..env.clone()
+        },
+    );
+    assert!(e.contains("slip_tyre"), "{e}");
+
+    let path = Path::new("garcia-modified.toml");
+    let text = GARCIA_TOML.replace("wheel_radius = 0.0508", "wheel_radius = 0.0");
+    let e = Robot::from_toml(path, &text).unwrap_err();
+    assert_eq!(e.key, "geometry.wheel_radius", "{e}");
+    let text = GARCIA_TOML.replace("mass = 1.3", "mass = -1.3");
+    let e = Robot::from_toml(path, &text).unwrap_err();
+    assert_eq!(e.key, "inertia.mass", "{e}");
+    // A robot edited after loading is validated again by the twin.
+    let mut bad = robot.clone();
+    bad.inertia.mass = -1.0;
+    let e = err_of(&bad, &env);
+    assert!(e.contains("inertia.mass"), "{e}");
+}
