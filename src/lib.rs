@@ -5,6 +5,7 @@ pub mod arena;
 pub mod error;
 pub mod geometry;
 pub mod plant;
+pub mod record;
 pub mod robot;
 pub mod schedule;
 pub mod trace;

@@ -1,0 +1,115 @@
+//! The viewer layout sent with every recording (Rust blueprint API of the SDK):
+//! the 2D world on the left above the event log, the paper's figures on the
+//! right (one tab for the controller, one for the wheels of the twin).
+
+use rerun::blueprint::{
+    Blueprint, ContainerLike, Grid, Horizontal, Spatial2DView, Tabs, TextLogView, TimePanel,
+    TimeSeriesView, Vertical,
+};
+
+use super::writer::SIM_TIME;
+
+/// A plot of the given entities (paths without the leading slash).
+fn plot(name: &str, entities: &[String]) -> ContainerLike {
+    TimeSeriesView::new(name)
+        .with_origin("/")
+        .with_contents(entities.iter().map(|e| format!("+ /{e}")))
+        .into()
+}
+
+fn paths(prefixes: &[&str], rel: &[&str]) -> Vec<String> {
+    prefixes
+        .iter()
+        .flat_map(|p| rel.iter().map(move |r| format!("{p}/{r}")))
+        .collect()
+}
+
+/// Paper-figure plots for plants whose series live below each of `prefixes`.
+fn figure_tabs(prefixes: &[&str], extra: Vec<ContainerLike>, wheels: bool) -> ContainerLike {
+    let mut figures = vec![
+        plot("Fig. 4: errors", &paths(prefixes, &["errors/**"])),
+        plot(
+            "Fig. 5: speed assignment",
+            &paths(prefixes, &["speed_assignment/**"]),
+        ),
+        plot("Fig. 6: control v, ω", &paths(prefixes, &["control/**"])),
+        plot("Fig. 7: path speed", &paths(prefixes, &["path_speed/**"])),
+        plot("Lyapunov W", &paths(prefixes, &["lyapunov/**"])),
+    ];
+    figures.extend(extra);
+    let mut tabs = vec![
+        Grid::new(figures)
+            .with_name("Controller")
+            .with_grid_columns(2)
+            .into(),
+    ];
+    if wheels {
+        let wheel = |name: &str, signal: &str| {
+            plot(
+                name,
+                &paths(
+                    prefixes,
+                    &[
+                        &format!("wheels/left/{signal}"),
+                        &format!("wheels/right/{signal}"),
+                    ],
+                ),
+            )
+        };
+        tabs.push(
+            Grid::new([
+                plot(
+                    "Wheel speed: command and true",
+                    &paths(
+                        prefixes,
+                        &[
+                            "wheels/left/command",
+                            "wheels/right/command",
+                            "wheels/left/speed",
+                            "wheels/right/speed",
+                        ],
+                    ),
+                ),
+                wheel("Wheel torque", "torque"),
+                wheel("Motor voltage", "voltage"),
+                plot("Contact slip", &paths(prefixes, &["slip/**"])),
+            ])
+            .with_name("Wheels")
+            .with_grid_columns(2)
+            .into(),
+        );
+    }
+    Tabs::new(tabs).into()
+}
+
+fn finish(root: Horizontal) -> Blueprint {
+    Blueprint::new(root).with_time_panel(TimePanel::new().with_timeline(SIM_TIME))
+}
+
+/// Layout of a single run; the wheel tab only for a model that has wheels.
+pub(crate) fn single_run(title: &str, wheels: bool) -> Blueprint {
+    let left = Vertical::new([
+        Spatial2DView::new(title).with_origin("/world").into(),
+        TextLogView::new("Events").with_origin("/log").into(),
+    ])
+    .with_row_shares([0.8, 0.2]);
+    finish(
+        Horizontal::new([left.into(), figure_tabs(&["plots"], Vec::new(), wheels)])
+            .with_column_shares([0.45, 0.55]),
+    )
+}
+
+/// Layout of the kinematic/twin overlay.
+pub(crate) fn overlay(title: &str) -> Blueprint {
+    let deviation = plot(
+        "Deviation |P_kin − P_twin|",
+        &["plots/deviation/**".to_owned()],
+    );
+    finish(
+        Horizontal::new([
+            Spatial2DView::new(title).with_origin("/world").into(),
+            figure_tabs(&["plots/kinematic", "plots/twin"], vec![deviation], true),
+        ])
+        .with_column_shares([0.45, 0.55]),
+    )
+}

@@ -1,0 +1,422 @@
+//! Rerun recordings of a run: the 2D scene, the paper's signals as time series
+//! and the event log, with a blueprint so that a file opens ready to read.
+//!
+//! # Layout of a recording
+//!
+//! Application id [`APPLICATION_ID`]; recording name `{scenario}-{model}`, recording id
+//! `{scenario}-{model}-{unique}`, so that two runs of the same scenario open side by side.
+//! Timelines [`SIM_TIME`] (a duration, from the integer `Sample::t_ns`) and [`STEP`].
+//!
+//! | entity | content | rows |
+//! |---|---|---|
+//! | `world` | static mirror `scale = (1, −1, 1)`: the 2D view draws y down, the mirror shows y up (REP 103) | static |
+//! | `world/path`, `world/arena` | line strips of the path and of the obstacle outlines | static |
+//! | `world/robot` | true pose as a transform; children `footprint`, `heading`, `wheels` (static) | pose rate |
+//! | `world/reference` | reference pose as a transform; children `marker`, `heading` (static) | pose rate |
+//! | `world/trail` | strip of P so far (≤ [`TRAIL_MAX_POINTS`] vertices) | [`TRAIL_RATE_HZ`] |
+//! | `world/measured`, `world/odometry` | points (odometry only when present) | pose rate |
+//! | `plots/{errors,speed_assignment,control,path_speed,lyapunov}/…` | scalars | one per sample |
+//! | `plots/wheels/{left,right}/{command,speed,torque,voltage}`, `plots/slip/{left,right}/{longitudinal,lateral}` | scalars | one per sample with wheels |
+//! | `log` | text log of events | one per event |
+//!
+//! The overlay of [`write_overlay`] holds `world/{kinematic,twin}/{robot,reference,trail}`,
+//! the plots under `plots/kinematic/…` and `plots/twin/…` (same relative paths as above)
+//! and `plots/deviation/position`.
+
+mod blueprint;
+mod read_back;
+mod series;
+mod writer;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, anyhow, bail};
+use rerun::archetypes::{LineStrips2D, Scalars, SeriesLines, TextLog, Transform3D};
+use rerun::sink::{FileSink, GrpcSink, LogSink};
+use rerun::{Color, RecordingStream, RecordingStreamBuilder, TimeColumn};
+
+pub use read_back::{RecordingSummary, has_valid_footer, read_back};
+pub use writer::{SIM_TIME, STEP, TRAIL_MAX_POINTS, TRAIL_RATE_HZ};
+
+use crate::arena::Arena;
+use crate::robot::Geometry;
+use crate::trace::{Event, EventKind, Sample};
+use writer::{PlantStyle, PlantWriter};
+
+/// Application id of every recording.
+pub const APPLICATION_ID: &str = "garcia-twin";
+/// Default display rate of poses [Hz].
+pub const DEFAULT_POSE_RATE_HZ: f64 = 60.0;
+/// Samples buffered before a column-wise flush.
+pub const BATCH_ROWS: usize = 1024;
+/// A live viewer is fed at least this often (wall clock).
+const FLUSH_INTERVAL: Duration = Duration::from_millis(250);
+/// How long `finish` waits for a live viewer to take the data.
+const CONNECT_FLUSH_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// What a recording needs to know about the run, besides its samples.
+#[derive(Debug, Clone)]
+pub struct RecordMeta {
+    pub scenario_name: String,
+    /// `"kinematic"` or `"dynamic"`.
+    pub model: String,
+    pub path_points: Vec<[f64; 2]>,
+    pub arena: Arena,
+    pub geometry: Geometry,
+    /// Display rate of poses [Hz], default [`DEFAULT_POSE_RATE_HZ`].
+    pub pose_rate_hz: f64,
+}
+
+impl RecordMeta {
+    /// Metadata with the default pose rate.
+    pub fn new(
+        scenario_name: impl Into<String>,
+        model: impl Into<String>,
+        path_points: Vec<[f64; 2]>,
+        arena: Arena,
+        geometry: Geometry,
+    ) -> Self {
+        Self {
+            scenario_name: scenario_name.into(),
+            model: model.into(),
+            path_points,
+            arena,
+            geometry,
+            pose_rate_hz: DEFAULT_POSE_RATE_HZ,
+        }
+    }
+
+    /// `{scenario}-{model}`.
+    pub fn recording_name(&self) -> String {
+        format!("{}-{}", self.scenario_name, self.model)
+    }
+}
+
+/// Where a recording goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Sink {
+    /// An `.rrd` file (parent directories are created).
+    File(PathBuf),
+    /// A viewer's gRPC proxy, e.g. `rerun+http://127.0.0.1:9876/proxy`.
+    Connect(String),
+}
+
+/// Records one run; see the module documentation for the layout.
+pub struct Recorder {
+    rec: Option<RecordingStream>,
+    writer: PlantWriter,
+    events: Vec<(i64, i64, String, &'static str)>,
+    last_step: u64,
+    last_flush: Instant,
+}
+
+/// A sink for an `.rrd` file, created (and truncated) right away.
+fn file_sink(path: &Path) -> anyhow::Result<FileSink> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| {
+            format!(
+                "cannot create the directory {} for the recording {}",
+                parent.display(),
+                path.display()
+            )
+        })?;
+    }
+    FileSink::new(path).map_err(|e| anyhow!("cannot write the recording {}: {e}", path.display()))
+}
+
+fn open_stream(
+    name: &str,
+    sinks: &[Sink],
+    blueprint: rerun::blueprint::Blueprint,
+) -> anyhow::Result<RecordingStream> {
+    if sinks.is_empty() {
+        bail!("a recording needs at least one sink (a file or a viewer)");
+    }
+    // Files first: on shutdown their footers get written before a gRPC sink may wait.
+    let mut boxed: Vec<Box<dyn LogSink>> = Vec::new();
+    for sink in sinks {
+        if let Sink::File(path) = sink {
+            boxed.push(Box::new(file_sink(path)?));
+        }
+    }
+    for sink in sinks {
+        if let Sink::Connect(url) = sink {
+            let uri: rerun::external::re_uri::ProxyUri = url
+                .parse()
+                .map_err(|e| anyhow!("invalid viewer url {url:?}: {e}"))?;
+            boxed.push(Box::new(GrpcSink::new(uri)));
+        }
+    }
+    let unique = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let rec = RecordingStreamBuilder::new(APPLICATION_ID)
+        .enabled(true)
+        .recording_id(format!("{name}-{unique:x}-{}", std::process::id()))
+        .send_properties(true)
+        .recording_name(name)
+        .with_blueprint(blueprint)
+        .set_sinks(boxed)
+        .with_context(|| format!("cannot start the recording {name}"))?;
+    Ok(rec)
+}
+
+/// Static scene: the y-up mirror, the path and the arena.
+fn log_scene(rec: &RecordingStream, meta: &RecordMeta) -> anyhow::Result<()> {
+    rec.log_static("world", &Transform3D::from_scale((1.0, -1.0, 1.0)))?;
+    let path: Vec<[f32; 2]> = meta
+        .path_points
+        .iter()
+        .map(|p| [p[0] as f32, p[1] as f32])
+        .collect();
+    rec.log_static(
+        "world/path",
+        &LineStrips2D::new([path])
+            .with_colors([Color::from_rgb(120, 120, 120)])
+            .with_radii([0.004]),
+    )?;
+    let outlines: Vec<Vec<[f32; 2]>> = meta
+        .arena
+        .obstacles
+        .iter()
+        .map(|o| {
+            let mut v: Vec<[f32; 2]> = o
+                .outline(64)
+                .iter()
+                .map(|p| [p[0] as f32, p[1] as f32])
+                .collect();
+            if let Some(&first) = v.first() {
+                v.push(first);
+            }
+            v
+        })
+        .collect();
+    rec.log_static(
+        "world/arena",
+        &LineStrips2D::new(outlines)
+            .with_colors([Color::from_rgb(60, 60, 60)])
+            .with_radii([0.006]),
+    )?;
+    Ok(())
+}
+
+fn validate(meta: &RecordMeta) -> anyhow::Result<()> {
+    if !(meta.pose_rate_hz.is_finite() && meta.pose_rate_hz > 0.0) {
+        bail!("pose_rate_hz must be positive, got {}", meta.pose_rate_hz);
+    }
+    Ok(())
+}
+
+impl Recorder {
+    /// Opens every sink; fails with a clear error before the simulation if a
+    /// file path is unwritable (missing directories are created).
+    pub fn create(meta: &RecordMeta, sinks: &[Sink]) -> anyhow::Result<Recorder> {
+        validate(meta)?;
+        let name = meta.recording_name();
+        let wheels = meta.model != "kinematic";
+        let rec = open_stream(&name, sinks, blueprint::single_run(&name, wheels))?;
+        log_scene(&rec, meta)?;
+        let style = PlantStyle {
+            world: "world".into(),
+            plots: "plots".into(),
+            name_suffix: String::new(),
+            robot_color: [31, 119, 180],
+            lighten: false,
+            measurements: true,
+        };
+        let writer = PlantWriter::new(&rec, style, &meta.geometry, meta.pose_rate_hz)?;
+        Ok(Recorder {
+            rec: Some(rec),
+            writer,
+            events: Vec::new(),
+            last_step: 0,
+            last_flush: Instant::now(),
+        })
+    }
+
+    /// Buffer one controller update; flushes column-wise every [`BATCH_ROWS`] samples
+    /// (or every 250 ms of wall time, for a live viewer).
+    pub fn push(&mut self, s: &Sample) {
+        let Some(rec) = &self.rec else { return };
+        self.last_step = s.step;
+        if let Err(e) = self.writer.push(rec, s) {
+            rerun::external::re_log::warn_once!("recording: {e}");
+        }
+        if self.writer.buffered() >= BATCH_ROWS || self.last_flush.elapsed() >= FLUSH_INTERVAL {
+            self.flush();
+        }
+    }
+
+    /// A text log entry at `log` (warnings as WARN, everything else INFO).
+    pub fn event(&mut self, e: &Event) {
+        let level = match e.kind {
+            EventKind::Warning => rerun::TextLogLevel::WARN,
+            _ => rerun::TextLogLevel::INFO,
+        };
+        let kind = serde_json::to_value(e.kind)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default();
+        self.events.push((
+            e.t_ns,
+            self.last_step as i64,
+            format!("[{kind}] {}", e.message),
+            level,
+        ));
+    }
+
+    fn flush(&mut self) {
+        let Some(rec) = &self.rec else { return };
+        self.last_flush = Instant::now();
+        if let Err(e) = self.writer.flush(rec) {
+            rerun::external::re_log::warn_once!("recording: {e}");
+        }
+        if !self.events.is_empty()
+            && let Err(e) = send_events(rec, std::mem::take(&mut self.events))
+        {
+            rerun::external::re_log::warn_once!("recording: {e}");
+        }
+    }
+
+    /// Flush the remaining rows, then close every sink (file footers written).
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        self.close()
+    }
+
+    fn close(&mut self) -> anyhow::Result<()> {
+        let Some(rec) = self.rec.as_ref() else {
+            return Ok(());
+        };
+        let result = self.writer.finish(rec);
+        self.flush();
+        let rec = self.rec.take().expect("checked above");
+        close_stream(rec)?;
+        result.context("cannot write the recording")
+    }
+}
+
+impl Drop for Recorder {
+    /// Not finished (an error or a panic mid-run): flush and close, so that files stay complete.
+    fn drop(&mut self) {
+        if let Err(e) = self.close() {
+            rerun::external::re_log::warn!("recording: {e:#}");
+        }
+    }
+}
+
+fn send_events(
+    rec: &RecordingStream,
+    events: Vec<(i64, i64, String, &'static str)>,
+) -> rerun::RecordingStreamResult<()> {
+    let times = [
+        TimeColumn::new_duration_nanos(SIM_TIME, events.iter().map(|e| e.0)),
+        TimeColumn::new_sequence(STEP, events.iter().map(|e| e.1)),
+    ];
+    let levels: Vec<&str> = events.iter().map(|e| e.3).collect();
+    rec.send_columns(
+        "log",
+        times,
+        TextLog::update_fields()
+            .with_many_text(events.into_iter().map(|e| e.2))
+            .with_many_level(levels)
+            .columns_of_unit_batches()?,
+    )
+}
+
+/// Write file footers first, then give a live viewer a bounded time to take
+/// the data, then shut the pipeline down.
+fn close_stream(rec: RecordingStream) -> anyhow::Result<()> {
+    rec.finalize_deferred_sinks();
+    let flushed = rec.flush_with_timeout(CONNECT_FLUSH_TIMEOUT);
+    drop(rec);
+    flushed.map_err(|e| anyhow!("cannot flush the recording to the viewer: {e}"))
+}
+
+/// One recording of two runs of the same scenario, the kinematic plant and the
+/// twin: `world/{kinematic,twin}/{robot,reference,trail}`, the usual plots under
+/// `plots/kinematic/…` and `plots/twin/…`, and `plots/deviation/position`
+/// = |P_kin − P_twin| at the controller update times both traces share.
+pub fn write_overlay(
+    path: &Path,
+    meta: &RecordMeta,
+    kinematic: &[Sample],
+    twin: &[Sample],
+) -> anyhow::Result<()> {
+    validate(meta)?;
+    let name = format!("{}-overlay", meta.scenario_name);
+    let rec = open_stream(
+        &name,
+        &[Sink::File(path.to_path_buf())],
+        blueprint::overlay(&name),
+    )?;
+    let result = write_overlay_rows(&rec, meta, kinematic, twin);
+    close_stream(rec)?;
+    result
+}
+
+fn write_overlay_rows(
+    rec: &RecordingStream,
+    meta: &RecordMeta,
+    kinematic: &[Sample],
+    twin: &[Sample],
+) -> anyhow::Result<()> {
+    log_scene(rec, meta)?;
+    for (plant, samples, color, lighten) in [
+        ("kinematic", kinematic, [255, 127, 14], true),
+        ("twin", twin, [31, 119, 180], false),
+    ] {
+        let style = PlantStyle {
+            world: format!("world/{plant}"),
+            plots: format!("plots/{plant}"),
+            name_suffix: format!(" ({plant})"),
+            robot_color: color,
+            lighten,
+            measurements: false,
+        };
+        let mut writer = PlantWriter::new(rec, style, &meta.geometry, meta.pose_rate_hz)?;
+        for s in samples {
+            writer.push(rec, s)?;
+            if writer.buffered() >= BATCH_ROWS {
+                writer.flush(rec)?;
+            }
+        }
+        writer.finish(rec)?;
+    }
+
+    // Merge-join on the integer time: both traces share the controller update times.
+    let (mut i, mut j) = (0, 0);
+    let (mut t_ns, mut step, mut dev) = (Vec::new(), Vec::new(), Vec::new());
+    while i < kinematic.len() && j < twin.len() {
+        let (a, b) = (&kinematic[i], &twin[j]);
+        match a.t_ns.cmp(&b.t_ns) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                t_ns.push(a.t_ns);
+                step.push(b.step as i64);
+                dev.push((a.pose.x - b.pose.x).hypot(a.pose.y - b.pose.y));
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    rec.log_static(
+        "plots/deviation/position",
+        &SeriesLines::new()
+            .with_names(["|P_kin − P_twin| [m]"])
+            .with_colors([Color::from_rgb(214, 39, 40)])
+            .with_widths([1.5]),
+    )?;
+    if !dev.is_empty() {
+        rec.send_columns(
+            "plots/deviation/position",
+            [
+                TimeColumn::new_duration_nanos(SIM_TIME, t_ns),
+                TimeColumn::new_sequence(STEP, step),
+            ],
+            Scalars::new(dev).columns_of_unit_batches()?,
+        )?;
+    }
+    Ok(())
+}

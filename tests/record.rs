@@ -1,0 +1,353 @@
+//! Recordings read back: entities, one row per sample, last values, footers.
+
+use std::path::{Path, PathBuf};
+
+use garcia_twin::arena::{Arena, Obstacle};
+use garcia_twin::geometry::Pose;
+use garcia_twin::record::{self, RecordMeta, Recorder, Sink, read_back};
+use garcia_twin::robot::Geometry;
+use garcia_twin::trace::{ControlSignals, Event, EventKind, Sample, WheelSignals};
+
+/// The controller's series of every run (spec list, not the crate's table).
+const CONTROL_SERIES: &[&str] = &[
+    "errors/x_e",
+    "errors/y_e",
+    "errors/psi_e",
+    "speed_assignment/omega_s",
+    "speed_assignment/theta",
+    "control/v",
+    "control/omega",
+    "path_speed/speed",
+    "path_speed/v_d",
+    "lyapunov/W",
+];
+
+fn wheel_series() -> Vec<String> {
+    let mut v = Vec::new();
+    for side in ["left", "right"] {
+        for s in ["command", "speed", "torque", "voltage"] {
+            v.push(format!("wheels/{side}/{s}"));
+        }
+        for s in ["longitudinal", "lateral"] {
+            v.push(format!("slip/{side}/{s}"));
+        }
+    }
+    v
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("record-tests");
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    let _ = std::fs::remove_file(&p);
+    p
+}
+
+fn meta(model: &str) -> RecordMeta {
+    let path = (0..=100)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 100.0;
+            [a.cos(), a.sin()]
+        })
+        .collect();
+    let arena = Arena {
+        obstacles: vec![
+            Obstacle::Rectangle {
+                center: [0.0, 1.6],
+                size: [3.0, 0.05],
+                angle: 0.0,
+            },
+            Obstacle::Circle {
+                center: [0.0, 0.0],
+                radius: 0.2,
+            },
+        ],
+    };
+    // The Garcia's outline (not `Robot::garcia()`: the test must not depend on the asset file).
+    let geometry = Geometry {
+        wheel_radius: 0.0508,
+        wheel_separation: 0.1778,
+        length: 0.272,
+        width: 0.193,
+        axle_to_nose: 0.107,
+        height: 0.10,
+        provenance: Default::default(),
+    };
+    RecordMeta::new("synthetic", model, path, arena, geometry)
+}
+
+/// `n` samples at 120 Hz on a unit circle; distinct values per series.
+fn samples(n: usize, wheels: bool) -> Vec<Sample> {
+    (0..n)
+        .map(|k| {
+            let t_ns = k as i64 * 1_000_000_000 / 120;
+            let t = t_ns as f64 * 1e-9;
+            let a = 0.2 * t;
+            let f = k as f64;
+            Sample {
+                step: k as u64,
+                t_ns,
+                pose: Pose::new(a.cos(), a.sin(), a + std::f64::consts::FRAC_PI_2),
+                velocity: [-0.2 * a.sin(), 0.2 * a.cos()],
+                measured: Pose::new(a.cos() + 0.01, a.sin(), a),
+                odometry: wheels.then(|| Pose::new(a.cos() * 1.01, a.sin(), a)),
+                control: ControlSignals {
+                    theta: a,
+                    omega_s: 0.01 * f,
+                    v: 0.2,
+                    omega: 0.2,
+                    x_e: 0.001 * f,
+                    y_e: -0.002 * f,
+                    psi_e: 0.003 * f,
+                    zeta: 0.0,
+                    w: 1.0 / (1.0 + f),
+                    w_dot: 0.0,
+                    v_d: 0.2,
+                    reference: Pose::new(a.cos(), a.sin(), a),
+                },
+                wheels: wheels.then_some(WheelSignals {
+                    command: [f, f + 1.0],
+                    speed: [f + 2.0, f + 3.0],
+                    torque: [f + 4.0, f + 5.0],
+                    voltage: [f + 6.0, f + 7.0],
+                    slip_longitudinal: [f + 8.0, f + 9.0],
+                    slip_lateral: [f + 10.0, f + 11.0],
+                }),
+            }
+        })
+        .collect()
+}
+
+fn record(file: &Path, model: &str, data: &[Sample]) {
+    let mut r = Recorder::create(&meta(model), &[Sink::File(file.to_path_buf())]).unwrap();
+    r.event(&Event {
+        t_ns: 0,
+        kind: EventKind::Start,
+        message: "start".into(),
+    });
+    for s in data {
+        r.push(s);
+    }
+    r.event(&Event {
+        t_ns: data.last().unwrap().t_ns,
+        kind: EventKind::Warning,
+        message: "w".into(),
+    });
+    r.finish().unwrap();
+}
+
+const WORLD: &[&str] = &[
+    "world/path",
+    "world/arena",
+    "world/robot",
+    "world/robot/footprint",
+    "world/robot/heading",
+    "world/robot/wheels",
+    "world/reference",
+    "world/trail",
+    "world/measured",
+    "log",
+];
+
+#[test]
+fn kinematic_run_reads_back_with_one_row_per_sample() {
+    let file = tmp("kinematic.rrd");
+    let data = samples(300, false);
+    record(&file, "kinematic", &data);
+    let sum = read_back(&file).unwrap();
+
+    assert!(sum.has_footer, "footer missing");
+    assert!(sum.has_blueprint, "blueprint missing");
+    assert_eq!(sum.application_id, "garcia-twin");
+    assert!(
+        sum.recording_id.starts_with("synthetic-kinematic"),
+        "{}",
+        sum.recording_id
+    );
+    for e in WORLD {
+        assert!(sum.has_entity(e), "{e} missing: {:?}", sum.entity_paths);
+    }
+    assert!(!sum.has_entity("world/odometry"));
+    for s in CONTROL_SERIES {
+        assert_eq!(sum.rows_of(&format!("plots/{s}")), 300, "rows of {s}");
+    }
+    for s in wheel_series() {
+        assert!(!sum.has_entity(&format!("plots/{s}")), "{s} without wheels");
+    }
+    let last = data.last().unwrap();
+    assert_eq!(sum.last_scalar["plots/errors/x_e"], last.control.x_e);
+    assert_eq!(sum.last_scalar["plots/path_speed/speed"], last.speed());
+    assert_eq!(sum.last_sim_time_ns["plots/errors/x_e"], last.t_ns);
+    assert_eq!(sum.last_sim_time(), Some(last.t_ns));
+    // Poses decimated to 60 Hz over 2.5 s, the last sample included.
+    assert_eq!(sum.last_sim_time_ns["world/robot"], last.t_ns);
+    let robot = sum.rows_of("world/robot");
+    assert!((150..=152).contains(&robot), "robot rows {robot}");
+    assert_eq!(sum.rows_of("world/reference"), robot);
+    assert_eq!(sum.rows_of("world/measured"), robot);
+    let trail = sum.rows_of("world/trail");
+    assert!((25..=27).contains(&trail), "trail rows {trail}");
+    assert_eq!(sum.rows_of("log"), 2);
+    assert!(sum.timelines.contains("sim_time") && sum.timelines.contains("step"));
+    assert!(!sum.timelines.contains("log_time"), "{:?}", sum.timelines);
+}
+
+#[test]
+fn dynamic_run_records_wheels_slip_and_odometry_across_batches() {
+    let file = tmp("dynamic.rrd");
+    let n = 2 * record::BATCH_ROWS + 77;
+    let data = samples(n, true);
+    record(&file, "dynamic", &data);
+    let sum = read_back(&file).unwrap();
+
+    assert!(sum.has_footer);
+    assert!(sum.recording_id.starts_with("synthetic-dynamic"));
+    assert!(sum.has_entity("world/odometry"));
+    assert_eq!(sum.rows_of("world/odometry"), sum.rows_of("world/robot"));
+    let last = data.last().unwrap();
+    let f = last.step as f64;
+    for s in wheel_series() {
+        let e = format!("plots/{s}");
+        assert_eq!(sum.rows_of(&e), n, "rows of {e}");
+        assert_eq!(sum.last_sim_time_ns[&e], last.t_ns);
+    }
+    assert_eq!(sum.last_scalar["plots/wheels/left/command"], f);
+    assert_eq!(sum.last_scalar["plots/wheels/right/torque"], f + 5.0);
+    assert_eq!(sum.last_scalar["plots/wheels/right/voltage"], f + 7.0);
+    assert_eq!(sum.last_scalar["plots/slip/left/longitudinal"], f + 8.0);
+    assert_eq!(sum.last_scalar["plots/slip/right/lateral"], f + 11.0);
+    for s in CONTROL_SERIES {
+        assert_eq!(sum.rows_of(&format!("plots/{s}")), n, "rows of {s}");
+    }
+    assert_eq!(sum.last_scalar["plots/errors/x_e"], last.control.x_e);
+}
+
+#[test]
+fn dropped_recorder_leaves_a_complete_file() {
+    let file = tmp("dropped.rrd");
+    let data = samples(1500, true);
+    {
+        let mut r = Recorder::create(&meta("dynamic"), &[Sink::File(file.clone())]).unwrap();
+        for s in &data {
+            r.push(s);
+        }
+        // An early `?` return: dropped without finish().
+    }
+    let sum = read_back(&file).unwrap();
+    assert!(sum.has_footer);
+    assert_eq!(sum.rows_of("plots/errors/x_e"), 1500);
+    assert_eq!(sum.rows_of("plots/slip/right/lateral"), 1500);
+    assert_eq!(sum.last_scalar["plots/errors/x_e"], data[1499].control.x_e);
+}
+
+#[test]
+fn panic_mid_run_leaves_a_complete_file() {
+    let file = tmp("panicked.rrd");
+    let data = samples(700, false);
+    let f = file.clone();
+    let res = std::panic::catch_unwind(move || {
+        let mut r = Recorder::create(&meta("kinematic"), &[Sink::File(f)]).unwrap();
+        for s in &data[..400] {
+            r.push(s);
+        }
+        panic!("simulated failure mid-run");
+    });
+    assert!(res.is_err());
+    let sum = read_back(&file).unwrap();
+    assert!(sum.has_footer);
+    assert_eq!(sum.rows_of("plots/lyapunov/W"), 400);
+    assert_eq!(sum.last_sim_time(), Some(399 * 1_000_000_000 / 120));
+}
+
+#[test]
+fn truncated_file_is_reported_incomplete() {
+    let file = tmp("whole.rrd");
+    record(&file, "kinematic", &samples(200, false));
+    let bytes = std::fs::read(&file).unwrap();
+    assert!(record::has_valid_footer(&bytes));
+    let cut = tmp("truncated.rrd");
+    std::fs::write(&cut, &bytes[..bytes.len() - 7]).unwrap();
+    // Undecodable (Err) is just as incomplete as a missing footer.
+    if let Ok(sum) = read_back(&cut) {
+        assert!(!sum.has_footer);
+    }
+}
+
+#[test]
+fn unwritable_paths_fail_in_create() {
+    let e = Recorder::create(
+        &meta("kinematic"),
+        &[Sink::File("/proc/forbidden/x.rrd".into())],
+    )
+    .err()
+    .expect("creating under /proc must fail");
+    assert!(format!("{e:#}").contains("/proc/forbidden"), "{e:#}");
+
+    let plain = tmp("plain-file");
+    std::fs::write(&plain, b"x").unwrap();
+    let under = plain.join("x.rrd");
+    let e = Recorder::create(&meta("kinematic"), &[Sink::File(under.clone())])
+        .err()
+        .expect("a path below a regular file must fail");
+    assert!(
+        format!("{e:#}").contains(&*plain.to_string_lossy()),
+        "{e:#}"
+    );
+
+    let e = Recorder::create(&meta("kinematic"), &[Sink::Connect("not a url".into())]).err();
+    assert!(e.is_some(), "an invalid viewer url must fail");
+}
+
+#[test]
+fn missing_parent_directories_are_created() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("record-tests/new/nested");
+    let _ = std::fs::remove_dir_all(&dir);
+    let file = dir.join("run.rrd");
+    record(&file, "kinematic", &samples(10, false));
+    assert!(read_back(&file).unwrap().has_footer);
+}
+
+#[test]
+fn overlay_holds_both_plants_and_the_deviation() {
+    let file = tmp("overlay.rrd");
+    let kin = samples(500, false);
+    let mut twin = samples(480, true);
+    for s in &mut twin {
+        s.pose.x += 0.03;
+        s.pose.y -= 0.04;
+    }
+    record::write_overlay(&file, &meta("dynamic"), &kin, &twin).unwrap();
+    let sum = read_back(&file).unwrap();
+
+    assert!(sum.has_footer && sum.has_blueprint);
+    assert!(sum.recording_id.starts_with("synthetic-overlay"));
+    for plant in ["kinematic", "twin"] {
+        for e in ["robot", "robot/footprint", "trail", "reference"] {
+            assert!(
+                sum.has_entity(&format!("world/{plant}/{e}")),
+                "world/{plant}/{e}"
+            );
+        }
+    }
+    assert!(sum.has_entity("world/path") && sum.has_entity("world/arena"));
+    for s in CONTROL_SERIES {
+        assert_eq!(
+            sum.rows_of(&format!("plots/kinematic/{s}")),
+            500,
+            "kinematic {s}"
+        );
+        assert_eq!(sum.rows_of(&format!("plots/twin/{s}")), 480, "twin {s}");
+    }
+    for s in wheel_series() {
+        assert_eq!(sum.rows_of(&format!("plots/twin/{s}")), 480, "twin {s}");
+        assert!(!sum.has_entity(&format!("plots/kinematic/{s}")));
+    }
+    // Matching times only: the twin's 480.
+    assert_eq!(sum.rows_of("plots/deviation/position"), 480);
+    let d = sum.last_scalar["plots/deviation/position"];
+    assert!((d - 0.05).abs() < 1e-12, "deviation {d}");
+    assert_eq!(
+        sum.last_sim_time_ns["plots/deviation/position"],
+        twin[479].t_ns
+    );
+}
