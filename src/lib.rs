@@ -11,6 +11,7 @@ pub mod metrics;
 pub mod path;
 pub mod plant;
 pub mod profile;
+pub mod record;
 pub mod robot;
 pub mod scenario;
 pub mod schedule;
