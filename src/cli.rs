@@ -44,7 +44,7 @@ pub struct RunArgs {
     /// Scenario file [default: scenarios/paper_table1.toml].
     pub scenario: Option<PathBuf>,
     /// Plant to close the loop on.
-    #[arg(long, value_enum, default_value_t = Model::Kinematic)]
+    #[arg(long, value_enum, default_value_t = Model::Dynamic)]
     pub model: Model,
     /// Controller rate in Hz, or `continuous` (kinematic model only) [default: the scenario's].
     #[arg(long, value_name = "HZ|continuous")]
@@ -64,6 +64,23 @@ pub struct RunArgs {
     /// Seed of the sensor noise [default: the scenario's].
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Recording file [default: out/<scenario>-<model>.rrd].
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Write no recording.
+    #[arg(long, conflicts_with = "out")]
+    pub no_record: bool,
+    /// Stream the recording live to a running Rerun viewer (besides the file, unless --no-record).
+    #[arg(
+        long,
+        value_name = "URL",
+        num_args = 0..=1,
+        default_missing_value = DEFAULT_CONNECT_URL
+    )]
+    pub connect: Option<String>,
+    /// Display rate of poses in the recording [Hz] (scalars are recorded at full rate).
+    #[arg(long, value_name = "HZ", default_value_t = crate::record::DEFAULT_POSE_RATE_HZ)]
+    pub pose_rate: f64,
     /// Test hook: make the measured pose NaN from this time on [s].
     #[arg(long, hide = true, value_name = "S")]
     pub fault_at: Option<f64>,
@@ -100,6 +117,9 @@ pub struct BenchArgs {
 }
 
 const CLI_FILE: &str = "<command line>";
+
+/// The Rerun viewer's default gRPC proxy.
+pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
 
 /// Entry point of the binary.
 pub fn main() -> ExitCode {
@@ -191,10 +211,14 @@ pub fn execute(
     model: Model,
     opts: RunOptions<'_>,
     settle_tol: f64,
+    extra: Option<&mut dyn sim::Observer>,
 ) -> (RunReport, Result<(), SimError>) {
     let mut trace = Trace::default();
     let t0 = Instant::now();
-    let res = sim::run(sc, model, opts, &mut trace);
+    let res = match extra {
+        Some(o) => sim::run(sc, model, opts, &mut sim::Tee(&mut trace, o)),
+        None => sim::run(sc, model, opts, &mut trace),
+    };
     let wall = t0.elapsed().as_secs_f64();
     let (dynamic, res) = match res {
         Ok(end) => (end.dynamic, Ok(())),
@@ -237,6 +261,39 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(csv) = &a.csv {
         check_writable(csv).with_context(|| format!("`--csv` {}", csv.display()))?;
     }
+    if !(a.pose_rate.is_finite() && a.pose_rate > 0.0) {
+        return Err(ConfigError::new(
+            CLI_FILE,
+            "--pose-rate",
+            format!("must be > 0 Hz, got {}", a.pose_rate),
+        )
+        .into());
+    }
+    let out_file = (!a.no_record).then(|| {
+        a.out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("out/{}-{}.rrd", sc.name, a.model.name())))
+    });
+    let mut sinks = Vec::new();
+    if let Some(f) = &out_file {
+        sinks.push(crate::record::Sink::File(f.clone()));
+    }
+    if let Some(url) = &a.connect {
+        sinks.push(crate::record::Sink::Connect(url.clone()));
+    }
+    // Opened before the simulation: an unwritable --out fails here, not after the run.
+    let mut recorder = if sinks.is_empty() {
+        None
+    } else {
+        let mut meta = record_meta(&sc, a.model);
+        meta.pose_rate_hz = a.pose_rate;
+        Some(
+            crate::record::Recorder::create(&meta, &sinks).with_context(|| match &out_file {
+                Some(f) => format!("cannot record to {}", f.display()),
+                None => "cannot connect to the viewer".to_string(),
+            })?,
+        )
+    };
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -248,11 +305,22 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         fault_at: a.fault_at,
         seed: a.seed,
     };
-    let (report, res) = execute(&sc, a.model, opts, a.settle_tol);
+    let (report, res) = execute(
+        &sc,
+        a.model,
+        opts,
+        a.settle_tol,
+        recorder.as_mut().map(|r| r as &mut dyn sim::Observer),
+    );
+    if let Some(mut rec) = recorder {
+        log_outcome(&mut rec, &report, &res);
+        // Closed on every exit path: finished here, or by Drop if finishing fails.
+        rec.finish().context("cannot finish the recording")?;
+    }
     if let Some(csv) = &a.csv {
         crate::csv::write(csv, &report.trace.samples)?;
     }
-    print_summary(&sc, &report, a.json)?;
+    print_summary(&sc, &report, a.json, out_file.as_deref())?;
     match res {
         Ok(()) => Ok(ExitCode::SUCCESS),
         Err(SimError::Interrupted { t }) => {
@@ -263,7 +331,12 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     }
 }
 
-fn print_summary(sc: &Scenario, r: &RunReport, json: bool) -> anyhow::Result<()> {
+fn print_summary(
+    sc: &Scenario,
+    r: &RunReport,
+    json: bool,
+    recording: Option<&Path>,
+) -> anyhow::Result<()> {
     if json {
         let mut v = serde_json::to_value(&r.summary)?;
         let o = v.as_object_mut().expect("a struct serialises to an object");
@@ -272,13 +345,88 @@ fn print_summary(sc: &Scenario, r: &RunReport, json: bool) -> anyhow::Result<()>
             "real_time_factor".into(),
             serde_json::json!(r.real_time_factor),
         );
+        o.insert(
+            "recording".into(),
+            recording.map_or(serde_json::Value::Null, |p| p.display().to_string().into()),
+        );
         println!("{}", serde_json::to_string(&v)?);
     } else {
         println!("scenario {} ({})", sc.name, sc.source.display());
         println!("{}", r.summary.human());
         println!("  real-time factor {:.0}×", r.real_time_factor);
+        if let Some(p) = recording {
+            println!(
+                "  recording: {} (open with `rerun {}`)",
+                p.display(),
+                p.display()
+            );
+        }
     }
     Ok(())
+}
+
+/// The settling time and the end of the run, as log entries.
+fn log_outcome(rec: &mut crate::record::Recorder, r: &RunReport, res: &Result<(), SimError>) {
+    use crate::trace::{Event, EventKind};
+    let s = &r.summary;
+    if let Some(t) = s.settling_time_s {
+        rec.event(&Event {
+            t_ns: (t * 1e9).round() as i64,
+            kind: EventKind::Settled,
+            message: format!("settled: |Y_r(θ) − P| ≤ {} m from here on", s.settle_tol_m),
+        });
+    }
+    let t_ns = r.trace.samples.last().map_or(0, |x| x.t_ns);
+    let (kind, message) = match res {
+        Ok(()) => (
+            EventKind::End,
+            format!(
+                "end: final |Y_r(θ) − P| = {:.2e} m",
+                s.final_reference_error_m
+            ),
+        ),
+        Err(e) => (EventKind::Warning, format!("run stopped: {e}")),
+    };
+    rec.event(&Event {
+        t_ns,
+        kind,
+        message,
+    });
+}
+
+/// What the recorder needs to know about a scenario.
+pub fn record_meta(sc: &Scenario, model: Model) -> crate::record::RecordMeta {
+    let path = sc.path.as_ref();
+    let (lo, hi) = match path.domain() {
+        crate::path::Domain::Periodic { period } => (0.0, period),
+        crate::path::Domain::Open { lo, hi } => {
+            // An open path is drawn over its span and as far as v_d can take θ.
+            let th0 = sc.initial_state.theta;
+            let s0 = path.eval(th0).s();
+            let reach = max_speed(&sc.speed) * sc.duration / s0 + 1.0;
+            (lo.min(th0 - reach), hi.max(th0 + reach))
+        }
+    };
+    let points = crate::path::sample(path, lo, hi, 2000)
+        .into_iter()
+        .map(|(_, p)| [p.x, p.y])
+        .collect();
+    crate::record::RecordMeta::new(
+        sc.name.clone(),
+        model.name(),
+        points,
+        sc.env.arena.clone(),
+        sc.robot.geometry.clone(),
+    )
+}
+
+fn max_speed(p: &crate::profile::SpeedProfile) -> f64 {
+    match p {
+        crate::profile::SpeedProfile::Constant(v) => v.abs(),
+        crate::profile::SpeedProfile::Schedule(pts) => {
+            pts.iter().map(|p| p[1].abs()).fold(0.0, f64::max)
+        }
+    }
 }
 
 /// Fail early if a file cannot be created at `path`.
@@ -445,6 +593,15 @@ fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn write_report(dir: &Path, reports: &mut [crate::validate::ScenarioReport]) -> anyhow::Result<()> {
+    for r in reports.iter_mut() {
+        if let Some((kin, twin)) = r.traces.take() {
+            let sc = Scenario::load(&r.file)?;
+            let meta = record_meta(&sc, Model::Dynamic);
+            let file = dir.join(format!("{}.rrd", r.scenario));
+            crate::record::write_overlay(&file, &meta, &kin.samples, &twin.samples)
+                .with_context(|| format!("cannot write {}", file.display()))?;
+        }
+    }
     let json = serde_json::to_string_pretty(&*reports)?;
     std::fs::write(dir.join("report.json"), json).context("cannot write report.json")?;
     std::fs::write(dir.join("report.md"), crate::validate::markdown(reports))

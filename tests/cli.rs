@@ -13,7 +13,15 @@ fn bin() -> Command {
 #[test]
 fn run_json_prints_one_object_with_the_summary_keys() {
     let out = bin()
-        .args(["run", "--model", "kinematic", "--json", "--duration", "12"])
+        .args([
+            "run",
+            "--model",
+            "kinematic",
+            "--json",
+            "--duration",
+            "12",
+            "--no-record",
+        ])
         .output()
         .unwrap();
     assert!(
@@ -56,6 +64,7 @@ fn csv_has_the_header_and_one_row_per_update() {
     let out = bin()
         .args([
             "run",
+            "--no-record",
             "--model",
             "kinematic",
             "--duration",
@@ -86,6 +95,7 @@ fn csv_has_the_header_and_one_row_per_update() {
     let out = bin()
         .args([
             "run",
+            "--no-record",
             "--model",
             "kinematic",
             "--duration",
@@ -155,6 +165,7 @@ fn a_fault_mid_run_stops_with_an_error_naming_the_time() {
     let out = bin()
         .args([
             "run",
+            "--no-record",
             "--model",
             "kinematic",
             "--duration",

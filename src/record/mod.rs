@@ -420,3 +420,12 @@ fn write_overlay_rows(
     }
     Ok(())
 }
+
+impl crate::sim::Observer for Recorder {
+    fn sample(&mut self, s: &Sample) {
+        self.push(s);
+    }
+    fn event(&mut self, e: &Event) {
+        Recorder::event(self, e);
+    }
+}
