@@ -167,7 +167,7 @@ fn an_unwritable_out_path_fails_before_the_simulation() {
 fn ctrl_c_stops_the_run_and_closes_the_recording() {
     let dir = scratch("rec-sigint");
     let file = dir.join("interrupted.rrd");
-    let mut child = bin()
+    let child = bin()
         .args(["run", "--model", "dynamic", "--duration", "3000", "--out"])
         .arg(&file)
         .stdout(std::process::Stdio::piped())
