@@ -1,0 +1,174 @@
+//! The controller closing its loop on the physics twin.
+
+mod common;
+
+use common::*;
+use garcia_twin::metrics::{self, summarize};
+use garcia_twin::scenario::Scenario;
+use garcia_twin::sim::{self, Model, RunOptions, Trace};
+
+fn rms_deviation(a: &Trace, b: &Trace) -> f64 {
+    let d: Vec<f64> = a
+        .samples
+        .iter()
+        .zip(&b.samples)
+        .map(|(p, q)| {
+            assert_eq!(
+                p.t_ns, q.t_ns,
+                "both plants share the controller's update times"
+            );
+            (p.pose.x - q.pose.x).hypot(p.pose.y - q.pose.y)
+        })
+        .collect();
+    metrics::rms(&d)
+}
+
+#[test]
+fn paper_scenario_on_the_nominal_twin() {
+    let sc = paper();
+    assert_eq!(sc.env.friction, 0.8);
+    let mut tr = Trace::default();
+    let end = sim::run(&sc, Model::Dynamic, RunOptions::default(), &mut tr).unwrap();
+    let m = summarize(
+        "dynamic",
+        sc.path.as_ref(),
+        &sc.speed,
+        &tr.samples,
+        0.02,
+        end.dynamic,
+    );
+    let ts = m.settling_time_s.expect("the twin settles");
+    assert!(ts <= 12.0, "settling time {ts} s");
+    assert!(
+        m.final_reference_error_m <= 0.005,
+        "final error {} m",
+        m.final_reference_error_m
+    );
+    let v = m.mean_path_speed_m_s.unwrap();
+    assert!((v - 0.25).abs() <= 0.02 * 0.25, "path speed {v} m/s");
+    // The twin's signals are all there, and it really rolls: no side-slip on μ = 0.8.
+    let d = m.dynamic.unwrap();
+    assert!(
+        d.max_lateral_slip_m_s < 1e-6,
+        "lateral slip {}",
+        d.max_lateral_slip_m_s
+    );
+    assert!(
+        tr.samples
+            .iter()
+            .all(|s| s.wheels.is_some() && s.odometry.is_some())
+    );
+}
+
+/// Make the twin more ideal by a factor f: inner loop f× faster (rate) and
+/// stiffer (kp·f, ki·f², which keeps the loop's damping), wheels and rotors f×
+/// lighter, the motors f× stronger (battery and current limit) on an f× grippier
+/// floor, ideal encoders, and physics steps f× finer. As f grows the twin must
+/// approach the sampled kinematic plant run at the same steps.
+fn idealised(base: &Scenario, f: f64) -> Scenario {
+    let mut sc = base.clone();
+    sc.env.physics_dt = 1e-3 / f;
+    sc.env.friction *= f;
+    let r = &mut sc.robot;
+    let l = &mut r.wheel_speed_loop;
+    l.rate_hz *= f;
+    l.kp *= f;
+    l.ki *= f * f;
+    l.encoder_ticks_per_rev = None;
+    r.wheels.wheel_inertia /= f;
+    r.motor.rotor_inertia /= f;
+    r.motor.battery_voltage *= f;
+    r.motor.current_limit = r.motor.current_limit.map(|i| i * f);
+    sc
+}
+
+#[test]
+fn the_twin_converges_to_the_kinematic_plant_as_it_is_made_ideal() {
+    let mut base = paper();
+    base.duration = 20.0;
+    let ladder = [1.0, 2.0, 4.0, 8.0, 16.0];
+    let dev: Vec<f64> = ladder
+        .iter()
+        .map(|&f| {
+            let sc = idealised(&base, f);
+            rms_deviation(&run(&sc, Model::Kinematic), &run(&sc, Model::Dynamic))
+        })
+        .collect();
+    for (w, f) in dev.windows(2).zip(&ladder[1..]) {
+        assert!(w[1] < w[0], "deviation grew at f = {f}: {dev:?}");
+    }
+    assert!(dev[4] < 0.1 * dev[0], "not converging: {dev:?}");
+}
+
+#[test]
+fn closed_loop_runs_are_bit_identical_for_the_same_seed() {
+    let mut sc = Scenario::load(&root().join("scenarios/validation/cpme.toml")).unwrap();
+    sc.duration = 8.0;
+    let a = run(&sc, Model::Dynamic);
+    let b = run(&sc, Model::Dynamic);
+    assert_eq!(a.samples.last(), b.samples.last());
+    assert_eq!(a.samples, b.samples);
+    // A different seed is a different run.
+    let mut c = Trace::default();
+    let opts = RunOptions {
+        seed: Some(sc.seed + 1),
+        ..Default::default()
+    };
+    sim::run(&sc, Model::Dynamic, opts, &mut c).unwrap();
+    assert_ne!(
+        a.samples.last().unwrap().pose,
+        c.samples.last().unwrap().pose
+    );
+}
+
+#[test]
+fn bad_twin_settings_in_a_scenario_are_clear_errors() {
+    let base = paper_text();
+    let cases = [
+        (
+            "neg_mu",
+            base.replace("friction = 0.8", "friction = -0.5"),
+            "physics.friction",
+        ),
+        (
+            "sensor_rate",
+            base.replace("[sensor]\nrate_hz = 120.0", "[sensor]\nrate_hz = 2000.0"),
+            "sensor.rate_hz",
+        ),
+        (
+            "neg_mass",
+            base.replace("[robot]\n", "[robot]\nmass = -1.3\n"),
+            "robot.mass",
+        ),
+        (
+            "zero_radius",
+            base.replace("[robot]\n", "[robot]\nwheel_radius = 0.0\n"),
+            "robot.wheel_radius",
+        ),
+        (
+            "coarse_dt",
+            base.replace("dt = 0.001", "dt = 0.05"),
+            "physics.dt",
+        ),
+        (
+            "odd_dt",
+            base.replace("dt = 0.001", "dt = 1.5e-10"),
+            "physics.dt",
+        ),
+    ];
+    for (name, text, key) in cases {
+        let e = load_text(name, &text).expect_err(name);
+        assert_eq!(e.key, key, "{name}: {e}");
+        assert!(e.to_string().contains(&format!("{name}.toml")), "{e}");
+    }
+    // A wheel loop faster than the physics: the asset's key, reported on load.
+    let mut text = base.replace("dt = 0.001", "dt = 0.01");
+    text = text.replace(
+        "[controller]\nrate_hz = 120.0",
+        "[controller]\nrate_hz = 50.0",
+    );
+    text = text.replace("[sensor]\nrate_hz = 120.0", "[sensor]\nrate_hz = 50.0");
+    let e = load_text("loop_rate", &text).unwrap_err();
+    assert_eq!(e.key, "wheel_speed_loop.rate_hz", "{e}");
+    assert!(e.reason.contains("above the physics rate"), "{e}");
+}
