@@ -447,7 +447,11 @@ pub fn check_writable(path: &Path) -> anyhow::Result<()> {
 }
 
 fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
-    let sc = load_scenario(a.scenario.as_deref(), Some("continuous"), None)?;
+    use crate::plant::Plant;
+    if cfg!(debug_assertions) {
+        eprintln!("warning: a debug build; run `cargo run --release -- bench` for figures that mean something");
+    }
+    let sc = load_scenario(a.scenario.as_deref(), None, None)?;
     let best = |f: &mut dyn FnMut()| {
         (0..a.repeat.max(1))
             .map(|_| {
@@ -457,27 +461,78 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             })
             .fold(f64::INFINITY, f64::min)
     };
-    let t = best(&mut || {
-        let mut tr = Trace::default();
-        sim::run(&sc, Model::Kinematic, RunOptions::default(), &mut tr).expect("bench run");
-    });
+    let run_with = |sc: &Scenario, model: Model, obs: &mut dyn sim::Observer| {
+        sim::run(sc, model, RunOptions::default(), obs).expect("bench run");
+    };
+    println!("scenario {} ({} s simulated), best of {}", sc.name, sc.duration, a.repeat.max(1));
+
+    let mut continuous = sc.clone();
+    continuous.control_rate = ControlRate::Continuous;
+    let t = best(&mut || run_with(&continuous, Model::Kinematic, &mut Trace::default()));
     println!(
-        "kinematic continuous (RK4, {} s at {} s steps): {:.2} ms ({:.0}× real time)",
-        sc.duration,
+        "  kinematic, continuous (RK4 at {} s):  {:8.2} ms  {:7.0}× real time",
         sc.env.physics_dt,
         t * 1e3,
         sc.duration / t
     );
-    let mut sampled = sc.clone();
-    sampled.control_rate = ControlRate::Hz(120.0);
-    let t = best(&mut || {
+    let t = best(&mut || run_with(&sc, Model::Kinematic, &mut Trace::default()));
+    println!("  kinematic, sampled:                   {:8.2} ms  {:7.0}× real time", t * 1e3, sc.duration / t);
+
+    let t_twin = best(&mut || run_with(&sc, Model::Dynamic, &mut Trace::default()));
+    println!(
+        "  twin, no recording:                   {:8.2} ms  {:7.0}× real time",
+        t_twin * 1e3,
+        sc.duration / t_twin
+    );
+    let dir = std::env::temp_dir().join(format!("garcia-twin-bench-{}", std::process::id()));
+    let file = dir.join("bench.rrd");
+    let mut size = 0;
+    let t_rec = best(&mut || {
+        let meta = record_meta(&sc, Model::Dynamic);
+        let mut rec = crate::record::Recorder::create(&meta, &[crate::record::Sink::File(file.clone())])
+            .expect("bench recording");
         let mut tr = Trace::default();
-        sim::run(&sampled, Model::Kinematic, RunOptions::default(), &mut tr).expect("bench run");
+        run_with(&sc, Model::Dynamic, &mut sim::Tee(&mut tr, &mut rec));
+        rec.finish().expect("bench recording");
+        size = std::fs::metadata(&file).map_or(0, |m| m.len());
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+    println!(
+        "  twin, recording to .rrd:              {:8.2} ms  {:7.0}× real time  (ratio {:.2}, file {:.1} MB)",
+        t_rec * 1e3,
+        sc.duration / t_rec,
+        t_rec / t_twin,
+        size as f64 / 1e6
+    );
+
+    // One physics step of the twin (contacts, motors, inner loop, rapier)
+    // against a bare rapier step of the same body and colliders.
+    let steps = sc.clock().steps_in(sc.duration).max(1);
+    let cmd = crate::plant::PlantCommand {
+        v: 0.0,
+        omega: 0.0,
+        wheel_speeds: [4.0, 5.0],
+    };
+    let t_step = best(&mut || {
+        let mut tw = crate::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose).expect("twin");
+        tw.set_command(&cmd);
+        for _ in 0..steps {
+            tw.step();
+        }
+        std::hint::black_box(tw.pose());
+    });
+    let t_bare = best(&mut || {
+        let mut w = crate::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose).expect("rapier");
+        for _ in 0..steps {
+            w.step();
+        }
+        std::hint::black_box(w.pose());
     });
     println!(
-        "kinematic sampled (120 Hz): {:.2} ms ({:.0}× real time)",
-        t * 1e3,
-        sc.duration / t
+        "  physics step: twin {:.2} µs, bare rapier {:.2} µs  (ratio {:.2})",
+        t_step / steps as f64 * 1e6,
+        t_bare / steps as f64 * 1e6,
+        t_step / t_bare
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -62,15 +62,6 @@ pub struct LawOutput {
     pub w_dot: f64,
 }
 
-/// sin z / z with sinc(0) = 1.
-fn sinc(z: f64) -> f64 {
-    if z.abs() < 1e-6 {
-        1.0 - z * z / 6.0
-    } else {
-        z.sin() / z
-    }
-}
-
 /// Evaluate the law at `pose` with controller states `st` and desired speed
 /// (v_d, v̇_d). Pure: no state is changed.
 pub fn evaluate(
@@ -95,40 +86,49 @@ pub fn evaluate(
     let v_r = theta_dot * s;
     let omega_r = theta_dot * c;
 
-    // Errors in the robot frame (eq. 17).
+    // Errors in the robot frame (eq. 17). ψ_e comes from its sine and cosine
+    // (angle difference of the unit vectors), which wraps it into (−π, π].
     let (dx, dy) = (pp.p.x - pose.x, pp.p.y - pose.y);
     let (sin_psi, cos_psi) = pose.psi.sin_cos();
     let x_e = cos_psi * dx + sin_psi * dy;
     let y_e = -sin_psi * dx + cos_psi * dy;
-    let psi_e = wrap_angle(psi_r - pose.psi);
+    let (sin_psi_r, cos_psi_r) = (pp.d1.y / s, pp.d1.x / s);
+    let sin_psi_e = sin_psi_r * cos_psi - cos_psi_r * sin_psi;
+    let cos_psi_e = cos_psi_r * cos_psi + sin_psi_r * sin_psi;
+    let psi_e = wrap_angle(sin_psi_e.atan2(cos_psi_e));
 
-    // Backstepping variable (eq. 20) with φ = atan (eq. 35c).
+    // Backstepping variable (eq. 20) with φ = atan (eq. 35c);
+    // cos φ = 1/√(1+z²), sin φ = z/√(1+z²), φ' = 1/(1+z²).
     let z = v_r * y_e;
     let phi = z.atan();
     let dphi = 1.0 / (1.0 + z * z);
+    let cos_phi = dphi.sqrt();
+    let sin_phi = z * cos_phi;
     let zeta = psi_e + phi;
+    let (sin_zeta, cos_zeta) = zeta.sin_cos();
+    let sinc_zeta = if zeta.abs() < 1e-6 {
+        1.0 - zeta * zeta / 6.0
+    } else {
+        sin_zeta / zeta
+    };
 
     // v̇_r without its ω̇_s part: v̇_r = v̇_d − ω̇_s s − ω_s s' θ̇ (replaces eqs. 35d–35f).
     let v_r_dot0 = v_d_dot - st.omega_s * s_prime * theta_dot;
 
     // ω of eq. 27 / 36.
     let omega = omega_r
-        + dphi * (v_r_dot0 * y_e + v_r * v_r * psi_e.sin())
-        + gamma * y_e * v_r * sinc(zeta) * phi.cos()
+        + dphi * (v_r_dot0 * y_e + v_r * v_r * sin_psi_e)
+        + gamma * y_e * v_r * sinc_zeta * cos_phi
         + k2 * zeta;
     // v of eq. 26 / 37 (uses ω).
-    let v = v_r * psi_e.cos() - zeta * omega * v_r * dphi / gamma + k1 * x_e;
+    let v = v_r * cos_psi_e - zeta * omega * v_r * dphi / gamma + k1 * x_e;
     // ω̇_s of eq. 29 with ∂v_r/∂ω_s = −s (errata of eq. 38).
     let omega_s_dot = -k3 * st.omega_s + zeta * dphi * s * y_e / gamma;
 
     // Lyapunov function (eq. 23) and its derivative along the continuous loop.
-    let w = 0.5 * x_e * x_e
-        + 0.5 * y_e * y_e
-        + zeta * zeta / (2.0 * gamma)
+    let w = 0.5 * x_e * x_e + 0.5 * y_e * y_e + zeta * zeta / (2.0 * gamma)
         + 0.5 * k3 * st.omega_s * st.omega_s;
-    let w_dot = -k1 * x_e * x_e
-        - y_e * v_r * zeta.cos() * phi.sin()
-        - k2 / gamma * zeta * zeta
+    let w_dot = -k1 * x_e * x_e - y_e * v_r * cos_zeta * sin_phi - k2 / gamma * zeta * zeta
         - omega_s_dot * omega_s_dot;
 
     LawOutput {

@@ -243,7 +243,7 @@ pub struct FigureEight {
 impl Path for FigureEight {
     fn eval(&self, th: f64) -> PathPoint {
         let (s, c) = th.sin_cos();
-        let (s2, c2) = (2.0 * th).sin_cos();
+        let (s2, c2) = (2.0 * s * c, c * c - s * s);
         PathPoint {
             p: self.center + Vector2::new(self.a * c, self.b * c * s),
             d1: Vector2::new(-self.a * s, self.b * c2),

@@ -43,6 +43,8 @@ impl Model {
 pub trait Observer {
     fn sample(&mut self, s: &Sample);
     fn event(&mut self, e: &Event);
+    /// About `rows` samples are coming.
+    fn reserve(&mut self, _rows: usize) {}
 }
 
 /// Keeps everything in memory.
@@ -59,6 +61,9 @@ impl Observer for Trace {
     fn event(&mut self, e: &Event) {
         self.events.push(e.clone());
     }
+    fn reserve(&mut self, rows: usize) {
+        self.samples.reserve(rows);
+    }
 }
 
 /// Forwards to two observers.
@@ -72,6 +77,10 @@ impl Observer for Tee<'_> {
     fn event(&mut self, e: &Event) {
         self.0.event(e);
         self.1.event(e);
+    }
+    fn reserve(&mut self, rows: usize) {
+        self.0.reserve(rows);
+        self.1.reserve(rows);
     }
 }
 
@@ -206,6 +215,7 @@ pub fn run_continuous(
         scenario.initial_state.omega_s,
     ];
     let n = clock.steps_in(scenario.duration);
+    obs.reserve(n as usize + 1);
     start_event(obs, scenario, "kinematic (continuous)");
     for k in 0..=n {
         let t_ns = clock.t_ns(k);
@@ -237,7 +247,9 @@ pub fn run_continuous(
         let add = |a: &[f64; 5], b: &[f64; 5], h: f64| {
             std::array::from_fn::<f64, 5, _>(|i| a[i] + h * b[i])
         };
-        let k1 = rhs(t, &y);
+        // k1 is the row's own evaluation of the law.
+        let [dx, dy, dpsi] = unicycle_rhs(y[2], out.v, out.omega);
+        let k1 = [dx, dy, dpsi, out.theta_dot, out.omega_s_dot];
         let k2 = rhs(t + dt / 2.0, &add(&y, &k1, dt / 2.0));
         let k3 = rhs(t + dt / 2.0, &add(&y, &k2, dt / 2.0));
         let k4 = rhs(t + dt, &add(&y, &k3, dt));
