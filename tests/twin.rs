@@ -216,6 +216,69 @@ fn full_voltage_reaches_the_no_load_speed() {
 }
 
 #[test]
+fn slip_tyre_model_rolls_with_small_slip_and_slides_on_ice() {
+    let robot = ideal_encoders();
+    let r = robot.geometry.wheel_radius;
+    let env = TwinEnv {
+        contact_model: ContactModel::SlipTyre,
+        ..TwinEnv::default()
+    };
+    let mut t = twin(&robot, &env);
+    run(&mut t, cmd(8.0, 8.0), 2.0);
+    let p0 = t.pose();
+    run(&mut t, cmd(8.0, 8.0), 1.0);
+    let p1 = t.pose();
+    let speed = p1.x - p0.x;
+    assert!((speed - 8.0 * r).abs() < 0.01 * 8.0 * r, "speed {speed}");
+    assert!(p1.y.abs() < 1e-9 && p1.psi.abs() < 1e-9, "{p1:?}");
+    // A turn needs lateral force, so it has a lateral slip, small on a grippy floor.
+    run(&mut t, cmd(6.0, 10.0), 2.0);
+    let s = t.dynamic_summary().unwrap();
+    assert!(
+        s.max_lateral_slip_m_s > 1e-5 && s.max_lateral_slip_m_s < 0.01,
+        "{s:?}"
+    );
+    let ice = TwinEnv {
+        friction: 0.05,
+        ..env.clone()
+    };
+    let mut t = twin(&robot, &ice);
+    run(&mut t, cmd(-10.0, 19.0), 2.0);
+    let s = t.dynamic_summary().unwrap();
+    assert!(
+        s.slip_time_fraction > 0.5 && s.max_lateral_slip_m_s > 0.02,
+        "{s:?}"
+    );
+    let frictionless = TwinEnv {
+        friction: 0.0,
+        ..env
+    };
+    let mut t = twin(&robot, &frictionless);
+    run(&mut t, cmd(10.0, 10.0), 0.5);
+    assert_eq!(t.pose(), Pose::default());
+}
+
+#[test]
+fn off_centre_mass_yaws_at_the_start_then_holds_its_heading() {
+    let mut robot = ideal_encoders();
+    robot.inertia.com_y = 0.015;
+    let mut t = twin(&robot, &TwinEnv::default());
+    let loads = t.normal_loads();
+    assert!(loads.wheel[0] > loads.wheel[1] * 1.1, "{loads:?}");
+    // Both motors start current-limited, so equal wheel forces act about a
+    // centre of mass left of the centre line: the robot yaws left a little.
+    run(&mut t, cmd(8.0, 8.0), 2.0);
+    let p0 = t.pose();
+    assert!(p0.psi > 1e-3, "{p0:?}");
+    // Then the loops hold both wheels at the set-point: a straight line.
+    run(&mut t, cmd(8.0, 8.0), 1.0);
+    let p1 = t.pose();
+    assert!((p1.psi - p0.psi).abs() < 1e-6, "{p0:?} {p1:?}");
+    let w = t.wheels().unwrap();
+    assert!(w.slip_lateral[0].abs() < 1e-9 && w.slip_lateral[1].abs() < 1e-9);
+}
+
+#[test]
 fn identical_runs_are_bit_identical() {
     let go = || {
         let mut t = twin(&Robot::garcia(), &TwinEnv::default());
@@ -329,14 +392,6 @@ fn bad_input_is_a_clear_error() {
         e.contains("wheel_speed_loop.rate_hz") && e.contains("above the physics rate"),
         "{e}"
     );
-    let e = err_of(
-        &robot,
-        &TwinEnv {
-            contact_model: ContactModel::SlipTyre,
-            ..env.clone()
-        },
-    );
-    assert!(e.contains("slip_tyre"), "{e}");
 
     let path = Path::new("garcia-modified.toml");
     let text = GARCIA_TOML.replace("wheel_radius = 0.0508", "wheel_radius = 0.0");

@@ -33,7 +33,7 @@ pub use contact::{NormalLoads, normal_loads};
 pub use motor::DcMotor;
 pub use world::{BareRapier, bare_rapier_step_world};
 
-use self::contact::{BodyVel, WheelContact, caster_force, solve_wheels};
+use self::contact::{BodyVel, WheelContact, caster_force, solve_wheels, solve_wheels_tyre};
 use self::wheel_loop::{Encoder, Odometry, SpeedPi};
 use self::world::{CHASSIS_TAG, RapierWorld};
 use crate::arena::Arena;
@@ -51,7 +51,8 @@ pub enum ContactModel {
     /// Velocity-level no-slip constraint clamped to the friction circle (default).
     #[default]
     Constraint,
-    /// A smooth slip-based tyre model.
+    /// A smooth slip-based tyre model: force linear in the slip velocity up to
+    /// μ N, reached at a slip of 5 cm/s, then Coulomb sliding.
     SlipTyre,
 }
 
@@ -85,6 +86,8 @@ impl Default for TwinEnv {
 const MAX_CONTACT_ITERATIONS: u32 = 20;
 /// Caster rolling resistance fades linearly below this contact speed [m/s].
 const CASTER_V_EPS: f64 = 5e-3;
+/// Slip velocity at which the slip-tyre force reaches μ N [m/s].
+const TYRE_SLIP_SATURATION: f64 = 0.05;
 /// A chassis–arena contact point closer than this counts as touching [m]
 /// (rapier also reports speculative contacts up to its prediction distance).
 const TOUCH_DISTANCE: f64 = 1e-4;
@@ -111,6 +114,7 @@ pub struct Twin {
     motor: DcMotor,
     loads: NormalLoads,
     friction: f64,
+    contact_model: ContactModel,
     encoder: Encoder,
     // Wheel state, [left, right].
     pi: [SpeedPi; 2],
@@ -169,9 +173,6 @@ impl Twin {
                 env.gravity
             );
         }
-        if env.contact_model == ContactModel::SlipTyre {
-            bail!("twin `contact_model`: `slip_tyre` is not implemented yet; use `constraint`");
-        }
         let loop_ticker = Ticker::new(clock, robot.wheel_speed_loop.rate_hz)
             .map_err(|e| anyhow::anyhow!("`wheel_speed_loop.rate_hz`: {e}"))?;
         env.arena
@@ -199,6 +200,7 @@ impl Twin {
             motor,
             loads,
             friction: env.friction,
+            contact_model: env.contact_model,
             encoder: Encoder::from_robot(robot),
             pi: [pi; 2],
             omega: [0.0; 2],
@@ -437,14 +439,25 @@ impl Plant for Twin {
             n,
             limit: self.friction * self.loads.wheel[i] * self.dt,
         });
-        let sol = solve_wheels(
-            &mut body,
-            &mut self.omega,
-            &contacts,
-            self.radius,
-            self.spin_inertia,
-            MAX_CONTACT_ITERATIONS,
-        );
+        let sol = match self.contact_model {
+            ContactModel::Constraint => solve_wheels(
+                &mut body,
+                &mut self.omega,
+                &contacts,
+                self.radius,
+                self.spin_inertia,
+                MAX_CONTACT_ITERATIONS,
+            ),
+            ContactModel::SlipTyre => solve_wheels_tyre(
+                &mut body,
+                &mut self.omega,
+                &contacts,
+                self.radius,
+                self.spin_inertia,
+                TYRE_SLIP_SATURATION,
+                MAX_CONTACT_ITERATIONS,
+            ),
+        };
         self.slip = sol.slip;
         self.last_contact_iterations = sol.iterations;
         let rb = &mut self.rw.world.bodies[self.rw.chassis];

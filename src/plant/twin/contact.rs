@@ -215,6 +215,81 @@ pub fn solve_wheels(
     }
 }
 
+/// The smooth slip-based alternative: each contact's force grows linearly with
+/// its slip velocity, F = −(μ N / s_sat) s, and saturates on the friction circle
+/// μ N. It is applied implicitly (in terms of the slip after the impulse) so it
+/// is stable for any stiffness, and iterated Gauss–Seidel over the two wheels.
+pub fn solve_wheels_tyre(
+    body: &mut BodyVel,
+    omega: &mut [f64; 2],
+    contacts: &[WheelContact; 2],
+    radius: f64,
+    spin_inertia: f64,
+    slip_saturation: f64,
+    max_iterations: u32,
+) -> ContactSolution {
+    let r2j = radius * radius / spin_inertia;
+    let slip_of = |body: &BodyVel, omega: &[f64; 2], i: usize| {
+        let c = &contacts[i];
+        let v = body.velocity_at(c.point);
+        [v.dot(c.t) - radius * omega[i], v.dot(c.n)]
+    };
+    let (t, n) = (contacts[0].t, contacts[0].n);
+    // Per wheel: c = C Δt = μ N Δt / s_sat, and the inverse of (I + c K).
+    let (gain, minv): ([f64; 2], [[f64; 4]; 2]) = {
+        let mut gain = [0.0; 2];
+        let mut minv = [[0.0; 4]; 2];
+        for (i, c) in contacts.iter().enumerate() {
+            let g = c.limit / slip_saturation;
+            let ktt = body.inv_mass_at(c.point, t, t) + r2j;
+            let ktn = body.inv_mass_at(c.point, t, n);
+            let knn = body.inv_mass_at(c.point, n, n);
+            let (a, b, d) = (1.0 + g * ktt, g * ktn, 1.0 + g * knn);
+            let det = a * d - b * b;
+            gain[i] = g;
+            minv[i] = [d / det, -b / det, -b / det, a / det];
+        }
+        (gain, minv)
+    };
+    let mut acc = [[0.0f64; 2]; 2];
+    let tol = 1e-12 * contacts[0].limit.max(contacts[1].limit);
+    let mut iterations = 0;
+    for it in 0..max_iterations {
+        iterations = it + 1;
+        let mut change: f64 = 0.0;
+        for (i, c) in contacts.iter().enumerate() {
+            let s = slip_of(body, omega, i);
+            // acc + ΔJ = −c (s + K ΔJ)  ⇒  (I + c K) ΔJ = −(c s + acc).
+            let r = [gain[i] * s[0] + acc[i][0], gain[i] * s[1] + acc[i][1]];
+            let m = &minv[i];
+            let want = [
+                acc[i][0] - (m[0] * r[0] + m[1] * r[1]),
+                acc[i][1] - (m[2] * r[0] + m[3] * r[1]),
+            ];
+            let new = clamp_circle(want, c.limit);
+            let d = [new[0] - acc[i][0], new[1] - acc[i][1]];
+            acc[i] = new;
+            body.apply_impulse(t * d[0] + n * d[1], c.point);
+            omega[i] -= radius * d[0] / spin_inertia;
+            change = change.max(d[0].abs().max(d[1].abs()));
+        }
+        if change <= tol {
+            break;
+        }
+    }
+    let slip = [slip_of(body, omega, 0), slip_of(body, omega, 1)];
+    let sliding = std::array::from_fn(|i| {
+        let on_circle = acc[i][0].hypot(acc[i][1]) >= contacts[i].limit * (1.0 - 1e-9);
+        on_circle && slip[i][0].hypot(slip[i][1]) > SLIP_EPS
+    });
+    ContactSolution {
+        impulse: acc,
+        slip,
+        sliding,
+        iterations,
+    }
+}
+
 fn clamp_circle(j: [f64; 2], limit: f64) -> [f64; 2] {
     let mag = j[0].hypot(j[1]);
     if mag > limit {
