@@ -138,6 +138,25 @@ fn constant_difference_turns_at_the_kinematic_radius() {
 }
 
 #[test]
+fn only_wheel_speeds_move_the_twin() {
+    let mut t = twin(&Robot::garcia(), &TwinEnv::default());
+    t.set_command(&PlantCommand {
+        v: 0.5,
+        omega: 1.0,
+        wheel_speeds: [0.0, 0.0],
+    });
+    for _ in 0..500 {
+        t.step();
+    }
+    assert_eq!(t.pose(), Pose::default());
+    // Set-points are clamped to the wheel speed limit; non-finite ones stop the wheel.
+    let robot = Robot::garcia();
+    t.set_command(&cmd(1e6, f64::NAN));
+    let w = t.wheels().unwrap();
+    assert_eq!(w.command, [robot.max_wheel_angular_speed(), 0.0]);
+}
+
+#[test]
 fn frictionless_floor_moves_nothing() {
     let env = TwinEnv {
         friction: 0.0,

@@ -10,7 +10,9 @@
 //! 3. the caster's rolling resistance acts at its contact point;
 //! 4. the wheel contacts are solved at velocity level: the impulse that removes
 //!    each contact's slip (rolling and lateral), clamped to the friction circle
-//!    μ N Δt, iterated Gauss–Seidel over both wheels on local velocity copies;
+//!    μ N Δt (exact while both wheels grip; Gauss–Seidel over both wheels on
+//!    local velocity copies when one slides). [`ContactModel::SlipTyre`]
+//!    instead makes the force grow linearly with the slip up to μ N;
 //! 5. the impulses are applied to the rapier body (`apply_impulse_at_point`
 //!    changes its velocity at once), and rapier integrates that velocity and
 //!    resolves chassis–arena contacts.
