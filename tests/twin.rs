@@ -332,36 +332,59 @@ fn odometry_tracks_the_truth_while_friction_holds() {
 }
 
 #[test]
-fn driving_into_a_wall_collides_and_stops() {
+fn driving_into_an_obstacle_collides_and_stops() {
     let face = 1.0;
-    let env = TwinEnv {
-        arena: Arena {
-            obstacles: vec![Obstacle::Rectangle {
-                center: [face + 0.05, 0.0],
-                size: [0.1, 2.0],
-                angle: 0.0,
-            }],
+    let obstacles = [
+        Obstacle::Rectangle {
+            center: [face + 0.05, 0.0],
+            size: [0.1, 2.0],
+            angle: 0.0,
         },
-        ..TwinEnv::default()
-    };
+        Obstacle::Circle {
+            center: [face + 0.2, 0.0],
+            radius: 0.2,
+        },
+        Obstacle::Polygon {
+            points: vec![
+                [face, -1.0],
+                [face + 0.1, -1.0],
+                [face + 0.1, 1.0],
+                [face, 1.0],
+            ],
+        },
+    ];
     let robot = Robot::garcia();
     let nose = robot.geometry.axle_to_nose;
-    let mut t = twin(&robot, &env);
-    t.set_command(&cmd(12.0, 12.0));
-    let mut max_x: f64 = 0.0;
-    for _ in 0..4000 {
-        t.step();
-        max_x = max_x.max(t.pose().x);
+    for o in obstacles {
+        let env = TwinEnv {
+            arena: Arena {
+                obstacles: vec![o.clone()],
+            },
+            ..TwinEnv::default()
+        };
+        let mut t = twin(&robot, &env);
+        t.set_command(&cmd(12.0, 12.0));
+        let mut max_x: f64 = 0.0;
+        for _ in 0..4000 {
+            t.step();
+            max_x = max_x.max(t.pose().x);
+        }
+        let s = t.dynamic_summary().unwrap();
+        // Pushing against the obstacle is one contact episode: one collision.
+        assert_eq!(s.collisions.len(), 1, "{o:?}: {:?}", s.collisions);
+        let c = s.collisions[0];
+        assert!((c.x - face).abs() < 0.01, "{o:?}: contact at {c:?}");
+        assert!(c.y.abs() <= robot.geometry.width / 2.0 + 1e-6);
+        assert!(c.t_s > 1.0 && c.t_s < 3.0, "{c:?}");
+        assert!(
+            max_x + nose < face + 0.01,
+            "{o:?}: nose reached {}",
+            max_x + nose
+        );
+        let events = t.drain_events();
+        let hits = events.iter().filter(|e| e.kind == EventKind::Collision);
+        assert_eq!(hits.count(), 1, "{events:?}");
     }
-    let s = t.dynamic_summary().unwrap();
-    assert!(!s.collisions.is_empty(), "no collision recorded");
-    let c = s.collisions[0];
-    assert!((c.x - face).abs() < 0.01, "contact at {c:?}");
-    assert!(c.y.abs() <= robot.geometry.width / 2.0 + 1e-6);
-    assert!(c.t_s > 1.0 && c.t_s < 3.0, "{c:?}");
-    assert!(max_x + nose < face + 0.01, "nose reached {}", max_x + nose);
-    let events = t.drain_events();
-    assert!(events.iter().any(|e| e.kind == EventKind::Collision));
 }
 
 fn err_of(robot: &Robot, env: &TwinEnv) -> String {

@@ -92,7 +92,9 @@ const CASTER_V_EPS: f64 = 5e-3;
 const TYRE_SLIP_SATURATION: f64 = 0.05;
 /// A chassis–arena contact point closer than this counts as touching [m]
 /// (rapier also reports speculative contacts up to its prediction distance).
-const TOUCH_DISTANCE: f64 = 1e-4;
+const TOUCH_DISTANCE: f64 = 5e-4;
+/// A contact must be broken this long before a new touch is a new collision [s].
+const CONTACT_RELEASE_S: f64 = 0.05;
 /// A wheel must grip this long before a new slide is a new slip onset [s].
 const SLIP_RELEASE_S: f64 = 0.1;
 
@@ -136,8 +138,10 @@ pub struct Twin {
     sliding: [bool; 2],
     gripping_steps: [u64; 2],
     release_steps: u64,
+    /// Per obstacle: in a contact episode, and steps since it was last touched.
     touching: Vec<bool>,
-    touching_now: Vec<bool>,
+    apart_steps: Vec<u64>,
+    contact_release_steps: u64,
     events: Vec<Event>,
     collisions: Vec<Collision>,
     // Run statistics.
@@ -224,7 +228,8 @@ impl Twin {
             gripping_steps: [0; 2],
             release_steps: clock.steps_in(SLIP_RELEASE_S).max(1),
             touching: vec![false; n],
-            touching_now: vec![false; n],
+            apart_steps: vec![0; n],
+            contact_release_steps: clock.steps_in(CONTACT_RELEASE_S).max(1),
             events: Vec::new(),
             collisions: Vec::new(),
             loop_updates: 0,
@@ -306,12 +311,18 @@ impl Twin {
         self.motor_saturated = any;
     }
 
-    /// Chassis–arena contacts after the rapier step; records contact starts.
+    /// Chassis–arena contacts after the rapier step; records contact starts
+    /// (a contact broken for less than [`CONTACT_RELEASE_S`] continues its episode).
     fn detect_collisions(&mut self) {
         if self.touching.is_empty() {
             return;
         }
-        self.touching_now.fill(false);
+        // Assume apart; a touch found below resets the count.
+        for (apart, &on) in self.apart_steps.iter_mut().zip(&self.touching) {
+            if on {
+                *apart += 1;
+            }
+        }
         let w = &self.rw.world;
         let t_ns = self.clock.t_ns(self.k + 1);
         for pair in w.narrow_phase.contact_pairs_with(self.rw.chassis_collider) {
@@ -337,8 +348,9 @@ impl Twin {
                 }
             }
             if let Some((_, point)) = deepest {
-                self.touching_now[idx] = true;
+                self.apart_steps[idx] = 0;
                 if !self.touching[idx] {
+                    self.touching[idx] = true;
                     let t_s = t_ns as f64 * 1e-9;
                     self.collisions.push(Collision {
                         t_s,
@@ -356,7 +368,11 @@ impl Twin {
                 }
             }
         }
-        std::mem::swap(&mut self.touching, &mut self.touching_now);
+        for (on, &apart) in self.touching.iter_mut().zip(&self.apart_steps) {
+            if apart >= self.contact_release_steps {
+                *on = false;
+            }
+        }
     }
 
     /// Slip statistics and slip-onset events (with hysteresis) for this step.
