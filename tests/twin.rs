@@ -298,6 +298,27 @@ fn off_centre_mass_yaws_at_the_start_then_holds_its_heading() {
 }
 
 #[test]
+fn garcia_wheels_respond_in_tens_of_milliseconds_with_a_plausible_top_speed() {
+    let robot = Robot::garcia();
+    let top = robot.no_load_wheel_speed() * robot.geometry.wheel_radius;
+    assert!((0.6..=1.0).contains(&top), "no-load top speed {top} m/s");
+    // A step to 6 rad/s (0.3 m/s) from rest, on the floor: 63 % rise time.
+    let mut t = twin(&robot, &TwinEnv::default());
+    t.set_command(&cmd(6.0, 6.0));
+    let mut rise_ms = None;
+    for k in 1..=500 {
+        t.step();
+        if rise_ms.is_none() && t.wheels().unwrap().speed[0] >= 0.632 * 6.0 {
+            rise_ms = Some(k);
+        }
+    }
+    let rise_ms = rise_ms.expect("the wheel reaches 63 % of its set-point");
+    assert!((30..=110).contains(&rise_ms), "63 % rise in {rise_ms} ms");
+    // No wheelspin on a lab floor for such a step.
+    assert_eq!(t.dynamic_summary().unwrap().slip_time_fraction, 0.0);
+}
+
+#[test]
 fn identical_runs_are_bit_identical() {
     let go = || {
         let mut t = twin(&Robot::garcia(), &TwinEnv::default());
