@@ -556,6 +556,13 @@ mod tests {
     }
 
     #[test]
+    fn twin_can_move_between_threads() {
+        fn send<T: Send>() {}
+        send::<Twin>();
+        send::<BareRapier>();
+    }
+
+    #[test]
     fn at_rest_stays_at_rest() {
         let robot = Robot::garcia();
         let mut twin = Twin::new(&robot, &TwinEnv::default(), Pose::default()).unwrap();
