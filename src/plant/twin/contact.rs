@@ -179,7 +179,7 @@ pub fn solve_wheels(
             let det = ktt * knn - ktn * ktn;
             [knn / det, -ktn / det, -ktn / det, ktt / det]
         });
-        let tol = 1e-12 * lim[0].max(lim[1]);
+        let tol = 1e-9 * lim[0].max(lim[1]);
         for it in 0..max_iterations {
             iterations = it + 1;
             let mut change: f64 = 0.0;
