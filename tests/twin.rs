@@ -138,6 +138,25 @@ fn constant_difference_turns_at_the_kinematic_radius() {
 }
 
 #[test]
+fn only_wheel_speeds_move_the_twin() {
+    let mut t = twin(&Robot::garcia(), &TwinEnv::default());
+    t.set_command(&PlantCommand {
+        v: 0.5,
+        omega: 1.0,
+        wheel_speeds: [0.0, 0.0],
+    });
+    for _ in 0..500 {
+        t.step();
+    }
+    assert_eq!(t.pose(), Pose::default());
+    // Set-points are clamped to the wheel speed limit; non-finite ones stop the wheel.
+    let robot = Robot::garcia();
+    t.set_command(&cmd(1e6, f64::NAN));
+    let w = t.wheels().unwrap();
+    assert_eq!(w.command, [robot.max_wheel_angular_speed(), 0.0]);
+}
+
+#[test]
 fn frictionless_floor_moves_nothing() {
     let env = TwinEnv {
         friction: 0.0,
@@ -216,6 +235,90 @@ fn full_voltage_reaches_the_no_load_speed() {
 }
 
 #[test]
+fn slip_tyre_model_rolls_with_small_slip_and_slides_on_ice() {
+    let robot = ideal_encoders();
+    let r = robot.geometry.wheel_radius;
+    let env = TwinEnv {
+        contact_model: ContactModel::SlipTyre,
+        ..TwinEnv::default()
+    };
+    let mut t = twin(&robot, &env);
+    run(&mut t, cmd(8.0, 8.0), 2.0);
+    let p0 = t.pose();
+    run(&mut t, cmd(8.0, 8.0), 1.0);
+    let p1 = t.pose();
+    let speed = p1.x - p0.x;
+    assert!((speed - 8.0 * r).abs() < 0.01 * 8.0 * r, "speed {speed}");
+    assert!(p1.y.abs() < 1e-9 && p1.psi.abs() < 1e-9, "{p1:?}");
+    // A turn needs lateral force, so it has a lateral slip, small on a grippy floor.
+    run(&mut t, cmd(6.0, 10.0), 2.0);
+    let s = t.dynamic_summary().unwrap();
+    assert!(
+        s.max_lateral_slip_m_s > 1e-5 && s.max_lateral_slip_m_s < 0.01,
+        "{s:?}"
+    );
+    let ice = TwinEnv {
+        friction: 0.05,
+        ..env.clone()
+    };
+    let mut t = twin(&robot, &ice);
+    run(&mut t, cmd(-10.0, 19.0), 2.0);
+    let s = t.dynamic_summary().unwrap();
+    assert!(
+        s.slip_time_fraction > 0.5 && s.max_lateral_slip_m_s > 0.02,
+        "{s:?}"
+    );
+    let frictionless = TwinEnv {
+        friction: 0.0,
+        ..env
+    };
+    let mut t = twin(&robot, &frictionless);
+    run(&mut t, cmd(10.0, 10.0), 0.5);
+    assert_eq!(t.pose(), Pose::default());
+}
+
+#[test]
+fn off_centre_mass_yaws_at_the_start_then_holds_its_heading() {
+    let mut robot = ideal_encoders();
+    robot.inertia.com_y = 0.015;
+    let mut t = twin(&robot, &TwinEnv::default());
+    let loads = t.normal_loads();
+    assert!(loads.wheel[0] > loads.wheel[1] * 1.1, "{loads:?}");
+    // Both motors start current-limited, so equal wheel forces act about a
+    // centre of mass left of the centre line: the robot yaws left a little.
+    run(&mut t, cmd(8.0, 8.0), 2.0);
+    let p0 = t.pose();
+    assert!(p0.psi > 1e-3, "{p0:?}");
+    // Then the loops hold both wheels at the set-point: a straight line.
+    run(&mut t, cmd(8.0, 8.0), 1.0);
+    let p1 = t.pose();
+    assert!((p1.psi - p0.psi).abs() < 1e-6, "{p0:?} {p1:?}");
+    let w = t.wheels().unwrap();
+    assert!(w.slip_lateral[0].abs() < 1e-9 && w.slip_lateral[1].abs() < 1e-9);
+}
+
+#[test]
+fn garcia_wheels_respond_in_tens_of_milliseconds_with_a_plausible_top_speed() {
+    let robot = Robot::garcia();
+    let top = robot.no_load_wheel_speed() * robot.geometry.wheel_radius;
+    assert!((0.6..=1.0).contains(&top), "no-load top speed {top} m/s");
+    // A step to 6 rad/s (0.3 m/s) from rest, on the floor: 63 % rise time.
+    let mut t = twin(&robot, &TwinEnv::default());
+    t.set_command(&cmd(6.0, 6.0));
+    let mut rise_ms = None;
+    for k in 1..=500 {
+        t.step();
+        if rise_ms.is_none() && t.wheels().unwrap().speed[0] >= 0.632 * 6.0 {
+            rise_ms = Some(k);
+        }
+    }
+    let rise_ms = rise_ms.expect("the wheel reaches 63 % of its set-point");
+    assert!((30..=110).contains(&rise_ms), "63 % rise in {rise_ms} ms");
+    // No wheelspin on a lab floor for such a step.
+    assert_eq!(t.dynamic_summary().unwrap().slip_time_fraction, 0.0);
+}
+
+#[test]
 fn identical_runs_are_bit_identical() {
     let go = || {
         let mut t = twin(&Robot::garcia(), &TwinEnv::default());
@@ -250,36 +353,59 @@ fn odometry_tracks_the_truth_while_friction_holds() {
 }
 
 #[test]
-fn driving_into_a_wall_collides_and_stops() {
+fn driving_into_an_obstacle_collides_and_stops() {
     let face = 1.0;
-    let env = TwinEnv {
-        arena: Arena {
-            obstacles: vec![Obstacle::Rectangle {
-                center: [face + 0.05, 0.0],
-                size: [0.1, 2.0],
-                angle: 0.0,
-            }],
+    let obstacles = [
+        Obstacle::Rectangle {
+            center: [face + 0.05, 0.0],
+            size: [0.1, 2.0],
+            angle: 0.0,
         },
-        ..TwinEnv::default()
-    };
+        Obstacle::Circle {
+            center: [face + 0.2, 0.0],
+            radius: 0.2,
+        },
+        Obstacle::Polygon {
+            points: vec![
+                [face, -1.0],
+                [face + 0.1, -1.0],
+                [face + 0.1, 1.0],
+                [face, 1.0],
+            ],
+        },
+    ];
     let robot = Robot::garcia();
     let nose = robot.geometry.axle_to_nose;
-    let mut t = twin(&robot, &env);
-    t.set_command(&cmd(12.0, 12.0));
-    let mut max_x: f64 = 0.0;
-    for _ in 0..4000 {
-        t.step();
-        max_x = max_x.max(t.pose().x);
+    for o in obstacles {
+        let env = TwinEnv {
+            arena: Arena {
+                obstacles: vec![o.clone()],
+            },
+            ..TwinEnv::default()
+        };
+        let mut t = twin(&robot, &env);
+        t.set_command(&cmd(12.0, 12.0));
+        let mut max_x: f64 = 0.0;
+        for _ in 0..4000 {
+            t.step();
+            max_x = max_x.max(t.pose().x);
+        }
+        let s = t.dynamic_summary().unwrap();
+        // Pushing against the obstacle is one contact episode: one collision.
+        assert_eq!(s.collisions.len(), 1, "{o:?}: {:?}", s.collisions);
+        let c = s.collisions[0];
+        assert!((c.x - face).abs() < 0.01, "{o:?}: contact at {c:?}");
+        assert!(c.y.abs() <= robot.geometry.width / 2.0 + 1e-6);
+        assert!(c.t_s > 1.0 && c.t_s < 3.0, "{c:?}");
+        assert!(
+            max_x + nose < face + 0.01,
+            "{o:?}: nose reached {}",
+            max_x + nose
+        );
+        let events = t.drain_events();
+        let hits = events.iter().filter(|e| e.kind == EventKind::Collision);
+        assert_eq!(hits.count(), 1, "{events:?}");
     }
-    let s = t.dynamic_summary().unwrap();
-    assert!(!s.collisions.is_empty(), "no collision recorded");
-    let c = s.collisions[0];
-    assert!((c.x - face).abs() < 0.01, "contact at {c:?}");
-    assert!(c.y.abs() <= robot.geometry.width / 2.0 + 1e-6);
-    assert!(c.t_s > 1.0 && c.t_s < 3.0, "{c:?}");
-    assert!(max_x + nose < face + 0.01, "nose reached {}", max_x + nose);
-    let events = t.drain_events();
-    assert!(events.iter().any(|e| e.kind == EventKind::Collision));
 }
 
 fn err_of(robot: &Robot, env: &TwinEnv) -> String {
@@ -329,14 +455,6 @@ fn bad_input_is_a_clear_error() {
         e.contains("wheel_speed_loop.rate_hz") && e.contains("above the physics rate"),
         "{e}"
     );
-    let e = err_of(
-        &robot,
-        &TwinEnv {
-            contact_model: ContactModel::SlipTyre,
-            ..env.clone()
-        },
-    );
-    assert!(e.contains("slip_tyre"), "{e}");
 
     let path = Path::new("garcia-modified.toml");
     let text = GARCIA_TOML.replace("wheel_radius = 0.0508", "wheel_radius = 0.0");

@@ -10,7 +10,9 @@
 //! 3. the caster's rolling resistance acts at its contact point;
 //! 4. the wheel contacts are solved at velocity level: the impulse that removes
 //!    each contact's slip (rolling and lateral), clamped to the friction circle
-//!    μ N Δt, iterated Gauss–Seidel over both wheels on local velocity copies;
+//!    μ N Δt (exact while both wheels grip; Gauss–Seidel over both wheels on
+//!    local velocity copies when one slides). [`ContactModel::SlipTyre`]
+//!    instead makes the force grow linearly with the slip up to μ N;
 //! 5. the impulses are applied to the rapier body (`apply_impulse_at_point`
 //!    changes its velocity at once), and rapier integrates that velocity and
 //!    resolves chassis–arena contacts.
@@ -33,7 +35,7 @@ pub use contact::{NormalLoads, normal_loads};
 pub use motor::DcMotor;
 pub use world::{BareRapier, bare_rapier_step_world};
 
-use self::contact::{BodyVel, WheelContact, caster_force, solve_wheels};
+use self::contact::{BodyVel, WheelContact, caster_force, solve_wheels, solve_wheels_tyre};
 use self::wheel_loop::{Encoder, Odometry, SpeedPi};
 use self::world::{CHASSIS_TAG, RapierWorld};
 use crate::arena::Arena;
@@ -51,7 +53,8 @@ pub enum ContactModel {
     /// Velocity-level no-slip constraint clamped to the friction circle (default).
     #[default]
     Constraint,
-    /// A smooth slip-based tyre model.
+    /// A smooth slip-based tyre model: force linear in the slip velocity up to
+    /// μ N, reached at a slip of 5 cm/s, then Coulomb sliding.
     SlipTyre,
 }
 
@@ -85,9 +88,13 @@ impl Default for TwinEnv {
 const MAX_CONTACT_ITERATIONS: u32 = 20;
 /// Caster rolling resistance fades linearly below this contact speed [m/s].
 const CASTER_V_EPS: f64 = 5e-3;
+/// Slip velocity at which the slip-tyre force reaches μ N [m/s].
+const TYRE_SLIP_SATURATION: f64 = 0.05;
 /// A chassis–arena contact point closer than this counts as touching [m]
 /// (rapier also reports speculative contacts up to its prediction distance).
-const TOUCH_DISTANCE: f64 = 1e-4;
+const TOUCH_DISTANCE: f64 = 5e-4;
+/// A contact must be broken this long before a new touch is a new collision [s].
+const CONTACT_RELEASE_S: f64 = 0.05;
 /// A wheel must grip this long before a new slide is a new slip onset [s].
 const SLIP_RELEASE_S: f64 = 0.1;
 
@@ -111,6 +118,7 @@ pub struct Twin {
     motor: DcMotor,
     loads: NormalLoads,
     friction: f64,
+    contact_model: ContactModel,
     encoder: Encoder,
     // Wheel state, [left, right].
     pi: [SpeedPi; 2],
@@ -130,8 +138,10 @@ pub struct Twin {
     sliding: [bool; 2],
     gripping_steps: [u64; 2],
     release_steps: u64,
+    /// Per obstacle: in a contact episode, and steps since it was last touched.
     touching: Vec<bool>,
-    touching_now: Vec<bool>,
+    apart_steps: Vec<u64>,
+    contact_release_steps: u64,
     events: Vec<Event>,
     collisions: Vec<Collision>,
     // Run statistics.
@@ -169,9 +179,6 @@ impl Twin {
                 env.gravity
             );
         }
-        if env.contact_model == ContactModel::SlipTyre {
-            bail!("twin `contact_model`: `slip_tyre` is not implemented yet; use `constraint`");
-        }
         let loop_ticker = Ticker::new(clock, robot.wheel_speed_loop.rate_hz)
             .map_err(|e| anyhow::anyhow!("`wheel_speed_loop.rate_hz`: {e}"))?;
         env.arena
@@ -199,6 +206,7 @@ impl Twin {
             motor,
             loads,
             friction: env.friction,
+            contact_model: env.contact_model,
             encoder: Encoder::from_robot(robot),
             pi: [pi; 2],
             omega: [0.0; 2],
@@ -220,7 +228,8 @@ impl Twin {
             gripping_steps: [0; 2],
             release_steps: clock.steps_in(SLIP_RELEASE_S).max(1),
             touching: vec![false; n],
-            touching_now: vec![false; n],
+            apart_steps: vec![0; n],
+            contact_release_steps: clock.steps_in(CONTACT_RELEASE_S).max(1),
             events: Vec::new(),
             collisions: Vec::new(),
             loop_updates: 0,
@@ -302,12 +311,18 @@ impl Twin {
         self.motor_saturated = any;
     }
 
-    /// Chassis–arena contacts after the rapier step; records contact starts.
+    /// Chassis–arena contacts after the rapier step; records contact starts
+    /// (a contact broken for less than [`CONTACT_RELEASE_S`] continues its episode).
     fn detect_collisions(&mut self) {
         if self.touching.is_empty() {
             return;
         }
-        self.touching_now.fill(false);
+        // Assume apart; a touch found below resets the count.
+        for (apart, &on) in self.apart_steps.iter_mut().zip(&self.touching) {
+            if on {
+                *apart += 1;
+            }
+        }
         let w = &self.rw.world;
         let t_ns = self.clock.t_ns(self.k + 1);
         for pair in w.narrow_phase.contact_pairs_with(self.rw.chassis_collider) {
@@ -333,8 +348,9 @@ impl Twin {
                 }
             }
             if let Some((_, point)) = deepest {
-                self.touching_now[idx] = true;
+                self.apart_steps[idx] = 0;
                 if !self.touching[idx] {
+                    self.touching[idx] = true;
                     let t_s = t_ns as f64 * 1e-9;
                     self.collisions.push(Collision {
                         t_s,
@@ -352,7 +368,11 @@ impl Twin {
                 }
             }
         }
-        std::mem::swap(&mut self.touching, &mut self.touching_now);
+        for (on, &apart) in self.touching.iter_mut().zip(&self.apart_steps) {
+            if apart >= self.contact_release_steps {
+                *on = false;
+            }
+        }
     }
 
     /// Slip statistics and slip-onset events (with hysteresis) for this step.
@@ -437,14 +457,25 @@ impl Plant for Twin {
             n,
             limit: self.friction * self.loads.wheel[i] * self.dt,
         });
-        let sol = solve_wheels(
-            &mut body,
-            &mut self.omega,
-            &contacts,
-            self.radius,
-            self.spin_inertia,
-            MAX_CONTACT_ITERATIONS,
-        );
+        let sol = match self.contact_model {
+            ContactModel::Constraint => solve_wheels(
+                &mut body,
+                &mut self.omega,
+                &contacts,
+                self.radius,
+                self.spin_inertia,
+                MAX_CONTACT_ITERATIONS,
+            ),
+            ContactModel::SlipTyre => solve_wheels_tyre(
+                &mut body,
+                &mut self.omega,
+                &contacts,
+                self.radius,
+                self.spin_inertia,
+                TYRE_SLIP_SATURATION,
+                MAX_CONTACT_ITERATIONS,
+            ),
+        };
         self.slip = sol.slip;
         self.last_contact_iterations = sol.iterations;
         let rb = &mut self.rw.world.bodies[self.rw.chassis];
@@ -522,6 +553,13 @@ mod tests {
         let p = twin.pose();
         assert!((p.x - 1.0).abs() < 1e-12 && (p.y - 2.0).abs() < 1e-12);
         assert!((p.psi - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn twin_can_move_between_threads() {
+        fn send<T: Send>() {}
+        send::<Twin>();
+        send::<BareRapier>();
     }
 
     #[test]
