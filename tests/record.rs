@@ -351,3 +351,90 @@ fn overlay_holds_both_plants_and_the_deviation() {
         twin[479].t_ns
     );
 }
+
+/// Cost of recording a 40 s run at 120 Hz (4800 samples, with wheels), by hand:
+/// `cargo test --test record -- --ignored --nocapture recording_cost`.
+#[test]
+#[ignore = "manual measurement, prints timings"]
+fn recording_cost_of_4800_samples() {
+    // utime + stime of this process [s] (all threads, incl. rerun's encoder threads).
+    fn cpu_s() -> f64 {
+        let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
+        let fields: Vec<&str> = stat
+            .rsplit(')')
+            .next()
+            .unwrap()
+            .split_whitespace()
+            .collect();
+        let ticks: f64 = fields[11].parse::<f64>().unwrap() + fields[12].parse::<f64>().unwrap();
+        ticks / 100.0
+    }
+    for (model, wheels) in [("kinematic", false), ("dynamic", true)] {
+        let data = samples(4800, wheels);
+        for round in 0..3 {
+            let file = tmp(&format!("cost-{model}.rrd"));
+            let (t0, c0) = (std::time::Instant::now(), cpu_s());
+            let mut r = Recorder::create(&meta(model), &[Sink::File(file.clone())]).unwrap();
+            let t_create = t0.elapsed();
+            let t1 = std::time::Instant::now();
+            for s in &data {
+                r.push(s);
+            }
+            let t_push = t1.elapsed();
+            r.finish().unwrap();
+            let (total, cpu) = (t0.elapsed(), cpu_s() - c0);
+            let size = std::fs::metadata(&file).unwrap().len();
+            println!(
+                "{model} round {round}: create {:.1} ms, 4800 pushes {:.1} ms, total {:.1} ms \
+                 (process CPU {:.0} ms), file {:.1} KiB",
+                t_create.as_secs_f64() * 1e3,
+                t_push.as_secs_f64() * 1e3,
+                total.as_secs_f64() * 1e3,
+                cpu * 1e3,
+                size as f64 / 1024.0
+            );
+        }
+    }
+}
+
+#[test]
+fn absent_viewer_fails_in_create() {
+    let file = tmp("with-absent-viewer.rrd");
+    let sinks = [
+        Sink::File(file.clone()),
+        Sink::Connect("rerun+http://127.0.0.1:1/proxy".into()),
+    ];
+    let e = Recorder::create(&meta("dynamic"), &sinks)
+        .err()
+        .expect("an unreachable viewer must fail before the simulation");
+    assert!(format!("{e:#}").contains("127.0.0.1:1"), "{e:#}");
+    assert!(
+        !file.exists(),
+        "no file may be created when a viewer is missing"
+    );
+}
+
+/// With a viewer or `rerun --serve-web --port 9877` running:
+/// `GARCIA_RERUN_URL=rerun+http://127.0.0.1:9877/proxy cargo test --test record -- --ignored live_viewer`.
+#[test]
+#[ignore = "needs a running Rerun gRPC server"]
+fn live_viewer_receives_the_recording() {
+    let url = std::env::var("GARCIA_RERUN_URL")
+        .unwrap_or_else(|_| "rerun+http://127.0.0.1:9876/proxy".into());
+    let file = tmp("live.rrd");
+    let data = samples(4800, true);
+    let t0 = std::time::Instant::now();
+    let mut r = Recorder::create(
+        &meta("dynamic"),
+        &[Sink::Connect(url), Sink::File(file.clone())],
+    )
+    .unwrap();
+    for s in &data {
+        r.push(s);
+    }
+    r.finish().unwrap();
+    eprintln!("file + live viewer: {:?}", t0.elapsed());
+    let sum = read_back(&file).unwrap();
+    assert!(sum.has_footer);
+    assert_eq!(sum.rows_of("plots/errors/x_e"), 4800);
+}

@@ -49,9 +49,11 @@ pub const APPLICATION_ID: &str = "garcia-twin";
 /// Default display rate of poses [Hz].
 pub const DEFAULT_POSE_RATE_HZ: f64 = 60.0;
 /// Samples buffered before a column-wise flush.
-pub const BATCH_ROWS: usize = 1024;
+pub const BATCH_ROWS: usize = 4096;
 /// A live viewer is fed at least this often (wall clock).
 const FLUSH_INTERVAL: Duration = Duration::from_millis(250);
+/// How long `create` tries to reach a viewer.
+const VIEWER_PROBE_TIMEOUT: Duration = Duration::from_secs(2);
 /// How long `finish` waits for a live viewer to take the data.
 const CONNECT_FLUSH_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -133,6 +135,17 @@ fn open_stream(
     if sinks.is_empty() {
         bail!("a recording needs at least one sink (a file or a viewer)");
     }
+    // Viewers are probed before any file is created (or truncated).
+    let mut viewers = Vec::new();
+    for sink in sinks {
+        if let Sink::Connect(url) = sink {
+            let uri: rerun::external::re_uri::ProxyUri = url
+                .parse()
+                .map_err(|e| anyhow!("invalid viewer url {url:?}: {e}"))?;
+            probe_viewer(url, &uri)?;
+            viewers.push(uri);
+        }
+    }
     // Files first: on shutdown their footers get written before a gRPC sink may wait.
     let mut boxed: Vec<Box<dyn LogSink>> = Vec::new();
     for sink in sinks {
@@ -140,13 +153,8 @@ fn open_stream(
             boxed.push(Box::new(file_sink(path)?));
         }
     }
-    for sink in sinks {
-        if let Sink::Connect(url) = sink {
-            let uri: rerun::external::re_uri::ProxyUri = url
-                .parse()
-                .map_err(|e| anyhow!("invalid viewer url {url:?}: {e}"))?;
-            boxed.push(Box::new(GrpcSink::new(uri)));
-        }
+    for uri in viewers {
+        boxed.push(Box::new(GrpcSink::new(uri)));
     }
     let unique = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -160,6 +168,23 @@ fn open_stream(
         .set_sinks(boxed)
         .with_context(|| format!("cannot start the recording {name}"))?;
     Ok(rec)
+}
+
+/// Is anything listening at the viewer's address? The SDK's gRPC sink retries
+/// connecting forever and, once its queue is full, blocks the recording (and
+/// thus the simulation) until a viewer appears: refuse up front instead.
+fn probe_viewer(url: &str, uri: &rerun::external::re_uri::ProxyUri) -> anyhow::Result<()> {
+    use std::net::{TcpStream, ToSocketAddrs as _};
+    let addr = format!("{}:{}", uri.origin.host, uri.origin.port);
+    let addrs = addr
+        .to_socket_addrs()
+        .with_context(|| format!("cannot resolve the viewer address {addr} of {url}"))?;
+    for a in addrs {
+        if TcpStream::connect_timeout(&a, VIEWER_PROBE_TIMEOUT).is_ok() {
+            return Ok(());
+        }
+    }
+    bail!("no Rerun viewer is listening at {url}: start one (`rerun`) or record to a file")
 }
 
 /// Static scene: the y-up mirror, the path and the arena.
