@@ -1,6 +1,9 @@
 //! The viewer layout sent with every recording (Rust blueprint API of the SDK):
 //! the 2D world on the left above the event log, the paper's figures on the
 //! right (one tab for the controller, one for the wheels of the twin).
+//!
+//! The 2D view has its origin at `/` so that the static y-mirror logged on
+//! `world` applies: Rerun's 2D views draw y downwards, the world is y-up.
 
 use rerun::blueprint::{
     Blueprint, ContainerLike, Grid, Horizontal, Spatial2DView, Tabs, TextLogView, TimePanel,
@@ -89,7 +92,10 @@ fn finish(root: Horizontal) -> Blueprint {
 /// Layout of a single run; the wheel tab only for a model that has wheels.
 pub(crate) fn single_run(title: &str, wheels: bool) -> Blueprint {
     let left = Vertical::new([
-        Spatial2DView::new(title).with_origin("/world").into(),
+        Spatial2DView::new(title)
+            .with_origin("/")
+            .with_contents(["+ /world/**"])
+            .into(),
         TextLogView::new("Events").with_origin("/log").into(),
     ])
     .with_row_shares([0.8, 0.2]);
@@ -107,7 +113,10 @@ pub(crate) fn overlay(title: &str) -> Blueprint {
     );
     finish(
         Horizontal::new([
-            Spatial2DView::new(title).with_origin("/world").into(),
+            Spatial2DView::new(title)
+                .with_origin("/")
+                .with_contents(["+ /world/**"])
+                .into(),
             figure_tabs(&["plots/kinematic", "plots/twin"], vec![deviation], true),
         ])
         .with_column_shares([0.45, 0.55]),
