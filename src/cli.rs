@@ -449,7 +449,9 @@ pub fn check_writable(path: &Path) -> anyhow::Result<()> {
 fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     use crate::plant::Plant;
     if cfg!(debug_assertions) {
-        eprintln!("warning: a debug build; run `cargo run --release -- bench` for figures that mean something");
+        eprintln!(
+            "warning: a debug build; run `cargo run --release -- bench` for figures that mean something"
+        );
     }
     let sc = load_scenario(a.scenario.as_deref(), None, None)?;
     let best = |f: &mut dyn FnMut()| {
@@ -464,7 +466,12 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     let run_with = |sc: &Scenario, model: Model, obs: &mut dyn sim::Observer| {
         sim::run(sc, model, RunOptions::default(), obs).expect("bench run");
     };
-    println!("scenario {} ({} s simulated), best of {}", sc.name, sc.duration, a.repeat.max(1));
+    println!(
+        "scenario {} ({} s simulated), best of {}",
+        sc.name,
+        sc.duration,
+        a.repeat.max(1)
+    );
 
     let mut continuous = sc.clone();
     continuous.control_rate = ControlRate::Continuous;
@@ -476,7 +483,11 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         sc.duration / t
     );
     let t = best(&mut || run_with(&sc, Model::Kinematic, &mut Trace::default()));
-    println!("  kinematic, sampled:                   {:8.2} ms  {:7.0}× real time", t * 1e3, sc.duration / t);
+    println!(
+        "  kinematic, sampled:                   {:8.2} ms  {:7.0}× real time",
+        t * 1e3,
+        sc.duration / t
+    );
 
     let t_twin = best(&mut || run_with(&sc, Model::Dynamic, &mut Trace::default()));
     println!(
@@ -489,8 +500,9 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     let mut size = 0;
     let t_rec = best(&mut || {
         let meta = record_meta(&sc, Model::Dynamic);
-        let mut rec = crate::record::Recorder::create(&meta, &[crate::record::Sink::File(file.clone())])
-            .expect("bench recording");
+        let mut rec =
+            crate::record::Recorder::create(&meta, &[crate::record::Sink::File(file.clone())])
+                .expect("bench recording");
         let mut tr = Trace::default();
         run_with(&sc, Model::Dynamic, &mut sim::Tee(&mut tr, &mut rec));
         rec.finish().expect("bench recording");
@@ -514,7 +526,8 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         wheel_speeds: [4.0, 5.0],
     };
     let t_step = best(&mut || {
-        let mut tw = crate::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose).expect("twin");
+        let mut tw =
+            crate::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose).expect("twin");
         tw.set_command(&cmd);
         for _ in 0..steps {
             tw.step();
@@ -522,7 +535,8 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         std::hint::black_box(tw.pose());
     });
     let t_bare = best(&mut || {
-        let mut w = crate::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose).expect("rapier");
+        let mut w = crate::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)
+            .expect("rapier");
         for _ in 0..steps {
             w.step();
         }

@@ -126,9 +126,13 @@ pub fn evaluate(
     let omega_s_dot = -k3 * st.omega_s + zeta * dphi * s * y_e / gamma;
 
     // Lyapunov function (eq. 23) and its derivative along the continuous loop.
-    let w = 0.5 * x_e * x_e + 0.5 * y_e * y_e + zeta * zeta / (2.0 * gamma)
+    let w = 0.5 * x_e * x_e
+        + 0.5 * y_e * y_e
+        + zeta * zeta / (2.0 * gamma)
         + 0.5 * k3 * st.omega_s * st.omega_s;
-    let w_dot = -k1 * x_e * x_e - y_e * v_r * cos_zeta * sin_phi - k2 / gamma * zeta * zeta
+    let w_dot = -k1 * x_e * x_e
+        - y_e * v_r * cos_zeta * sin_phi
+        - k2 / gamma * zeta * zeta
         - omega_s_dot * omega_s_dot;
 
     LawOutput {
