@@ -102,6 +102,9 @@ pub struct ValidateArgs {
     /// Only the scenarios tagged `fast`.
     #[arg(long)]
     pub fast: bool,
+    /// Rewrite the validation table between the markers in this Markdown file (e.g. README.md).
+    #[arg(long, value_name = "FILE")]
+    pub readme: Option<PathBuf>,
     /// Settling tolerance on |Y_r(θ) − P| [m].
     #[arg(long, value_name = "M", default_value_t = DEFAULT_SETTLE_TOL, allow_negative_numbers = true)]
     pub settle_tol: f64,
@@ -649,6 +652,14 @@ fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
     if let Some(dir) = &a.report {
         write_report(dir, &mut reports)?;
         println!("report written to {}", dir.display());
+    }
+    if let Some(md) = &a.readme {
+        let text =
+            std::fs::read_to_string(md).with_context(|| format!("`--readme` {}", md.display()))?;
+        let new = crate::validate::replace_table(&text, &crate::validate::table(&reports))
+            .with_context(|| format!("`--readme` {}", md.display()))?;
+        std::fs::write(md, new).with_context(|| format!("`--readme` {}", md.display()))?;
+        println!("table written to {}", md.display());
     }
     let failures: Vec<_> = reports.iter().flat_map(|r| r.failures.iter()).collect();
     if failures.is_empty() {

@@ -18,18 +18,27 @@ fn args(scenarios: Vec<std::path::PathBuf>, fast: bool) -> ValidateArgs {
         threads: None,
         fast,
         settle_tol: 0.02,
+        readme: None,
     }
 }
 
-fn fast_reports() -> Vec<ScenarioReport> {
-    run_validation(&args(vec![], true)).unwrap()
+/// The fast subset, validated once for all the tests of this file.
+fn fast_reports() -> &'static [ScenarioReport] {
+    static FAST: std::sync::OnceLock<Vec<ScenarioReport>> = std::sync::OnceLock::new();
+    FAST.get_or_init(|| run_validation(&args(vec![], true)).unwrap())
 }
 
 #[test]
 fn the_fast_subset_passes() {
     let reports = fast_reports();
+    assert!(reports.iter().all(|r| {
+        Scenario::load(&r.file)
+            .unwrap()
+            .tags
+            .contains(&"fast".to_string())
+    }));
     assert!(reports.len() >= 4, "fast subset: {}", reports.len());
-    for r in &reports {
+    for r in reports {
         assert!(r.failures.is_empty(), "{}: {:?}", r.scenario, r.failures);
         assert!(!r.explanation.is_empty());
     }
@@ -47,7 +56,7 @@ fn the_fast_subset_passes() {
 #[test]
 fn track_mismatch_deviation_matches_the_hand_calculation() {
     let rep = fast_reports()
-        .into_iter()
+        .iter()
         .find(|r| r.scenario == "track_mismatch")
         .unwrap();
     let predicted = (0.182 / 0.1778 - 1.0) / (1.0 * (50.0 + 1.55));
@@ -75,7 +84,7 @@ fn track_mismatch_deviation_matches_the_hand_calculation() {
 #[test]
 fn radius_mismatch_deviation_matches_the_hand_calculation() {
     let rep = fast_reports()
-        .into_iter()
+        .iter()
         .find(|r| r.scenario == "radius_mismatch")
         .unwrap();
     let predicted = 0.25 * (0.0508 / 0.049784 - 1.0) / 1.22;
@@ -153,4 +162,21 @@ fn monte_carlo_does_not_depend_on_the_number_of_threads() {
     // The tube is of the order of the noise's effect, and the seeds differ.
     assert!(p95 > 1e-4 && p95 < 0.02, "p95 = {p95}");
     assert!(one.twin_p95_spread_m.unwrap() > 0.0);
+}
+
+/// The README's validation table is generated: it must be what `validate`
+/// prints for the current code (regenerate with `validate --readme README.md`).
+#[test]
+fn the_readme_table_is_the_current_validation() {
+    let reports = run_validation(&args(vec![], false)).unwrap();
+    for r in &reports {
+        assert!(r.failures.is_empty(), "{}: {:?}", r.scenario, r.failures);
+    }
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let table = garcia_twin::validate::table(&reports);
+    assert_eq!(
+        garcia_twin::validate::current_table(&readme).unwrap(),
+        table.trim(),
+        "README.md's table is stale: run `cargo run --release -- validate --readme README.md`"
+    );
 }
