@@ -123,11 +123,8 @@ pub fn solve_wheels(
     max_iterations: u32,
 ) -> ContactSolution {
     let r2j = radius * radius / spin_inertia;
-    let slip_of = |body: &BodyVel, omega: &[f64; 2], i: usize| {
-        let c = &contacts[i];
-        let v = body.velocity_at(c.point);
-        [v.dot(c.t) - radius * omega[i], v.dot(c.n)]
-    };
+    let slip_of =
+        |body: &BodyVel, omega: &[f64; 2], i: usize| slip_at(body, omega, contacts, radius, i);
     let (t, n) = (contacts[0].t, contacts[0].n);
     let axle = (contacts[0].point + contacts[1].point) * 0.5;
     let lim = [contacts[0].limit, contacts[1].limit];
@@ -180,27 +177,27 @@ pub fn solve_wheels(
             [knn / det, -ktn / det, -ktn / det, ktt / det]
         });
         let tol = 1e-9 * lim[0].max(lim[1]);
-        for it in 0..max_iterations {
-            iterations = it + 1;
-            let mut change: f64 = 0.0;
-            for (i, c) in contacts.iter().enumerate() {
-                let s = slip_of(body, omega, i);
+        let wheel = Wheels {
+            contacts,
+            radius,
+            spin_inertia,
+        };
+        iterations = projected_gauss_seidel(
+            body,
+            omega,
+            &wheel,
+            &mut acc,
+            max_iterations,
+            tol,
+            |i, s, a| {
+                // The impulse that zeroes this wheel's slip given the other's.
                 let ki = &kinv[i];
-                let want = [
-                    acc[i][0] - (ki[0] * s[0] + ki[1] * s[1]),
-                    acc[i][1] - (ki[2] * s[0] + ki[3] * s[1]),
-                ];
-                let new = clamp_circle(want, c.limit);
-                let d = [new[0] - acc[i][0], new[1] - acc[i][1]];
-                acc[i] = new;
-                body.apply_impulse(t * d[0] + n * d[1], c.point);
-                omega[i] -= radius * d[0] / spin_inertia;
-                change = change.max(d[0].abs().max(d[1].abs()));
-            }
-            if change <= tol {
-                break;
-            }
-        }
+                [
+                    a[0] - (ki[0] * s[0] + ki[1] * s[1]),
+                    a[1] - (ki[2] * s[0] + ki[3] * s[1]),
+                ]
+            },
+        );
     }
     let slip = [slip_of(body, omega, 0), slip_of(body, omega, 1)];
     let sliding = std::array::from_fn(|i| {
@@ -229,11 +226,8 @@ pub fn solve_wheels_tyre(
     max_iterations: u32,
 ) -> ContactSolution {
     let r2j = radius * radius / spin_inertia;
-    let slip_of = |body: &BodyVel, omega: &[f64; 2], i: usize| {
-        let c = &contacts[i];
-        let v = body.velocity_at(c.point);
-        [v.dot(c.t) - radius * omega[i], v.dot(c.n)]
-    };
+    let slip_of =
+        |body: &BodyVel, omega: &[f64; 2], i: usize| slip_at(body, omega, contacts, radius, i);
     let (t, n) = (contacts[0].t, contacts[0].n);
     // Per wheel: c = C Δt = μ N Δt / s_sat, and the inverse of (I + c K).
     let (gain, minv): ([f64; 2], [[f64; 4]; 2]) = {
@@ -253,30 +247,28 @@ pub fn solve_wheels_tyre(
     };
     let mut acc = [[0.0f64; 2]; 2];
     let tol = 1e-12 * contacts[0].limit.max(contacts[1].limit);
-    let mut iterations = 0;
-    for it in 0..max_iterations {
-        iterations = it + 1;
-        let mut change: f64 = 0.0;
-        for (i, c) in contacts.iter().enumerate() {
-            let s = slip_of(body, omega, i);
+    let wheel = Wheels {
+        contacts,
+        radius,
+        spin_inertia,
+    };
+    let iterations = projected_gauss_seidel(
+        body,
+        omega,
+        &wheel,
+        &mut acc,
+        max_iterations,
+        tol,
+        |i, s, a| {
             // acc + ΔJ = −c (s + K ΔJ)  ⇒  (I + c K) ΔJ = −(c s + acc).
-            let r = [gain[i] * s[0] + acc[i][0], gain[i] * s[1] + acc[i][1]];
+            let r = [gain[i] * s[0] + a[0], gain[i] * s[1] + a[1]];
             let m = &minv[i];
-            let want = [
-                acc[i][0] - (m[0] * r[0] + m[1] * r[1]),
-                acc[i][1] - (m[2] * r[0] + m[3] * r[1]),
-            ];
-            let new = clamp_circle(want, c.limit);
-            let d = [new[0] - acc[i][0], new[1] - acc[i][1]];
-            acc[i] = new;
-            body.apply_impulse(t * d[0] + n * d[1], c.point);
-            omega[i] -= radius * d[0] / spin_inertia;
-            change = change.max(d[0].abs().max(d[1].abs()));
-        }
-        if change <= tol {
-            break;
-        }
-    }
+            [
+                a[0] - (m[0] * r[0] + m[1] * r[1]),
+                a[1] - (m[2] * r[0] + m[3] * r[1]),
+            ]
+        },
+    );
     let slip = [slip_of(body, omega, 0), slip_of(body, omega, 1)];
     let sliding = std::array::from_fn(|i| {
         let on_circle = acc[i][0].hypot(acc[i][1]) >= contacts[i].limit * (1.0 - 1e-9);
@@ -288,6 +280,60 @@ pub fn solve_wheels_tyre(
         sliding,
         iterations,
     }
+}
+
+/// Slip of wheel i: (chassis point speed along the wheel − r ω, speed across it).
+fn slip_at(
+    body: &BodyVel,
+    omega: &[f64; 2],
+    contacts: &[WheelContact; 2],
+    radius: f64,
+    i: usize,
+) -> [f64; 2] {
+    let c = &contacts[i];
+    let v = body.velocity_at(c.point);
+    [v.dot(c.t) - radius * omega[i], v.dot(c.n)]
+}
+
+/// The two wheels a contact solve acts on.
+struct Wheels<'a> {
+    contacts: &'a [WheelContact; 2],
+    radius: f64,
+    spin_inertia: f64,
+}
+
+/// Projected Gauss–Seidel over the two wheels. For wheel i, `target(i, slip,
+/// accumulated)` is the accumulated impulse (rolling, lateral) the model wants;
+/// it is clamped to the wheel's friction circle and the change is applied to
+/// the chassis at the contact and, reacted, to the wheel spin (ΔL = −r ΔJ_t).
+/// Sweeps until no impulse changes by more than `tol`; returns the sweeps used.
+fn projected_gauss_seidel(
+    body: &mut BodyVel,
+    omega: &mut [f64; 2],
+    w: &Wheels<'_>,
+    acc: &mut [[f64; 2]; 2],
+    max_iterations: u32,
+    tol: f64,
+    target: impl Fn(usize, [f64; 2], [f64; 2]) -> [f64; 2],
+) -> u32 {
+    let mut iterations = 0;
+    for it in 0..max_iterations {
+        iterations = it + 1;
+        let mut change: f64 = 0.0;
+        for (i, c) in w.contacts.iter().enumerate() {
+            let s = slip_at(body, omega, w.contacts, w.radius, i);
+            let new = clamp_circle(target(i, s, acc[i]), c.limit);
+            let d = [new[0] - acc[i][0], new[1] - acc[i][1]];
+            acc[i] = new;
+            body.apply_impulse(c.t * d[0] + c.n * d[1], c.point);
+            omega[i] -= w.radius * d[0] / w.spin_inertia;
+            change = change.max(d[0].abs().max(d[1].abs()));
+        }
+        if change <= tol {
+            break;
+        }
+    }
+    iterations
 }
 
 fn clamp_circle(j: [f64; 2], limit: f64) -> [f64; 2] {
