@@ -2,13 +2,8 @@
 
 mod common;
 
-use std::process::Command;
 
 use common::*;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_garcia-twin"))
-}
 
 #[test]
 fn run_json_prints_one_object_with_the_summary_keys() {

@@ -7,10 +7,6 @@ use std::process::Command;
 use common::*;
 use garcia_twin::record::read_back;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_garcia-twin"))
-}
-
 const WORLD: [&str; 7] = [
     "world/path",
     "world/robot",

@@ -3,7 +3,6 @@
 
 mod common;
 
-use std::process::Command;
 
 use common::*;
 use garcia_twin::cli::{ValidateArgs, run_validation};
@@ -112,7 +111,7 @@ fn a_broken_expectation_fails_validate_with_scenario_metric_threshold_and_value(
         + "\n[[expect]]\nmetric = \"twin.settling_time_s\"\nmax = 0.1\n";
     let file = dir.join("circle_broken.toml");
     std::fs::write(&file, text).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_garcia-twin"))
+    let out = bin()
         .args(["validate", "--seeds", "1"])
         .arg(&file)
         .output()

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use garcia_twin::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, Trace};
@@ -51,4 +52,9 @@ pub fn scenario_path(rel: &str) -> PathBuf {
 
 pub fn exists(p: &Path) -> bool {
     p.exists()
+}
+
+/// The `garcia-twin` binary built for these tests.
+pub fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_garcia-twin"))
 }
