@@ -172,3 +172,26 @@ fn bad_twin_settings_in_a_scenario_are_clear_errors() {
     assert_eq!(e.key, "wheel_speed_loop.rate_hz", "{e}");
     assert!(e.reason.contains("above the physics rate"), "{e}");
 }
+
+#[test]
+fn running_into_a_wall_is_a_reported_collision_and_the_run_goes_on() {
+    let sc = Scenario::load(&root().join("scenarios/wall.toml")).unwrap();
+    let mut tr = Trace::default();
+    let end = sim::run(&sc, Model::Dynamic, RunOptions::default(), &mut tr).unwrap();
+    let d = end.dynamic.unwrap();
+    assert_eq!(d.collisions.len(), 1, "{:?}", d.collisions);
+    let c = d.collisions[0];
+    assert!((c.x - 1.5).abs() < 0.01, "contact at x = {}", c.x);
+    // 1.5 m minus the 0.107 m nose at 0.25 m/s, after the start-up.
+    assert!((5.0..6.5).contains(&c.t_s), "contact at t = {}", c.t_s);
+    // The nose never enters the wall, and the run reaches its end.
+    let nose = sc.robot.geometry.axle_to_nose;
+    let max_x = tr.samples.iter().map(|s| s.pose.x).fold(f64::MIN, f64::max);
+    assert!(max_x + nose < 1.5 + 0.005, "P reached x = {max_x}");
+    assert_eq!(tr.samples.last().unwrap().t(), 10.0);
+    assert!(
+        tr.events
+            .iter()
+            .any(|e| e.kind == garcia_twin::trace::EventKind::Collision)
+    );
+}

@@ -3,7 +3,6 @@
 
 mod common;
 
-
 use common::*;
 use garcia_twin::cli::{ValidateArgs, run_validation};
 use garcia_twin::scenario::Scenario;
