@@ -22,7 +22,8 @@ impl Clock {
             return Err(format!("must be a positive time step in seconds, got {dt}"));
         }
         let ns = (dt * 1e9).round();
-        if ns < 1.0 || ((ns - dt * 1e9).abs() > 1e-6 * ns.max(1.0)) {
+        // Within a picosecond of a whole number of nanoseconds (rounding of dt·1e9 only).
+        if ns < 1.0 || (ns - dt * 1e9).abs() > 1e-3 {
             return Err(format!("{dt} s is not a whole number of nanoseconds"));
         }
         Ok(Self { dt_ns: ns as i64 })
@@ -123,6 +124,9 @@ mod tests {
         assert!(Clock::from_seconds(-1e-3).is_err());
         assert!(Clock::from_seconds(f64::INFINITY).is_err());
         assert_eq!(Clock::from_seconds(0.001).unwrap().dt_ns, 1_000_000);
+        assert_eq!(Clock::from_seconds(62.5e-6).unwrap().dt_ns, 62_500);
+        assert!(Clock::from_seconds(1e-3 + 1e-11).is_err());
+        assert!(Clock::from_seconds(1.5e-9).is_err());
         assert_eq!(Clock::from_seconds(0.001).unwrap().steps_in(40.0), 40_000);
     }
 }
