@@ -178,3 +178,41 @@ fn the_readme_table_is_the_current_validation() {
         "README.md's table is stale: run `cargo run --release -- validate --readme README.md`"
     );
 }
+
+#[test]
+fn validate_report_writes_json_markdown_and_one_overlay_per_scenario() {
+    let dir = scratch("validate-report");
+    let out = bin()
+        .args(["validate", "--fast", "--report"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let reports = json.as_array().unwrap();
+    assert!(reports.len() >= 4);
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for r in reports {
+        let name = r["scenario"].as_str().unwrap();
+        assert!(r["deviation"]["max_position_m"].as_f64().unwrap() > 0.0);
+        assert!(
+            md.contains(&format!("| {name} |")),
+            "{name} missing from report.md"
+        );
+        let rec = garcia_twin::record::read_back(&dir.join(format!("{name}.rrd"))).unwrap();
+        assert!(rec.has_footer);
+        for e in [
+            "world/kinematic/robot",
+            "world/twin/robot",
+            "plots/deviation/position",
+        ] {
+            assert!(rec.has_entity(e), "{name}: missing {e}");
+        }
+    }
+    assert!(md.contains("## Why they differ"));
+}
