@@ -2,7 +2,7 @@
 //! the 2D world on the left above the event log, the paper's figures on the
 //! right (one tab for the controller, one for the wheels of the twin).
 //!
-//! The 2D view has its origin at `/` so that the static y-mirror logged on
+//! The 2D view has its origin at `/` so that the static y-flip (a half turn about x) logged on
 //! `world` applies: Rerun's 2D views draw y downwards, the world is y-up.
 
 use rerun::blueprint::{

@@ -9,7 +9,7 @@
 //!
 //! | entity | content | rows |
 //! |---|---|---|
-//! | `world` | static mirror `scale = (1, −1, 1)`: the 2D view draws y down, the mirror shows y up (REP 103) | static |
+//! | `world` | static half turn about x: the 2D view draws y down, the turn shows y up (REP 103) | static |
 //! | `world/path`, `world/arena` | line strips of the path and of the obstacle outlines | static |
 //! | `world/robot` | true pose as a transform; children `footprint`, `heading`, `wheels` (static) | pose rate |
 //! | `world/reference` | reference pose as a transform; children `marker`, `heading` (static) | pose rate |
@@ -187,9 +187,17 @@ fn probe_viewer(url: &str, uri: &rerun::external::re_uri::ProxyUri) -> anyhow::R
     bail!("no Rerun viewer is listening at {url}: start one (`rerun`) or record to a file")
 }
 
-/// Static scene: the y-up mirror, the path and the arena.
+/// Static scene: the y-up half turn, the path and the arena.
 fn log_scene(rec: &RecordingStream, meta: &RecordMeta) -> anyhow::Result<()> {
-    rec.log_static("world", &Transform3D::from_scale((1.0, -1.0, 1.0)))?;
+    // Rerun's 2D view draws y down and ignores a mirroring scale; a half turn
+    // about x maps y to −y as a proper rotation, so the world shows y up (REP 103).
+    rec.log_static(
+        "world",
+        &Transform3D::from_rotation(rerun::RotationAxisAngle::new(
+            (1.0, 0.0, 0.0),
+            rerun::Angle::from_radians(std::f32::consts::PI),
+        )),
+    )?;
     let path: Vec<[f32; 2]> = meta
         .path_points
         .iter()

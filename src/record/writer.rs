@@ -149,7 +149,6 @@ impl PlantWriter {
                 [(0.0, half_b), (0.0, -half_b)],
                 [(wheel_len, wheel_width), (wheel_len, wheel_width)],
             )
-            .with_labels(["L", "R"])
             .with_colors([Color::from_rgb(40, 40, 40)])
             .with_radii([0.003]),
         )?;
