@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use clap::{Args, Parser, Subcommand};
 
-use crate::error::ConfigError;
+use crate::error::{Checker, ConfigError};
 use crate::metrics::{self, DEFAULT_SETTLE_TOL, Summary};
 use crate::scenario::{ControlRate, Scenario, default_scenario_path};
 use crate::schedule::Ticker;
@@ -121,6 +121,11 @@ pub struct BenchArgs {
 
 const CLI_FILE: &str = "<command line>";
 
+/// Checks of command-line values, reported like scenario errors.
+fn flags() -> Checker<'static> {
+    Checker::new(Path::new(CLI_FILE))
+}
+
 /// The Rerun viewer's default gRPC proxy.
 pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
 
@@ -170,15 +175,7 @@ pub fn load_scenario(
         .unwrap_or_else(default_scenario_path);
     let mut sc = Scenario::load(&path)?;
     if let Some(d) = duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(ConfigError::new(
-                CLI_FILE,
-                "--duration",
-                format!("must be > 0 s, got {d}"),
-            )
-            .into());
-        }
-        sc.duration = d;
+        sc.duration = flags().positive("--duration", d)?;
     }
     if let Some(r) = control_rate {
         sc.control_rate = parse_rate(r, &sc)?;
@@ -249,14 +246,7 @@ pub fn execute(
 }
 
 fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
-    if !(a.settle_tol.is_finite() && a.settle_tol > 0.0) {
-        return Err(ConfigError::new(
-            CLI_FILE,
-            "--settle-tol",
-            format!("must be > 0 m, got {}", a.settle_tol),
-        )
-        .into());
-    }
+    flags().positive("--settle-tol", a.settle_tol)?;
     let sc = load_scenario(a.scenario.as_deref(), a.control_rate.as_deref(), a.duration)?;
     if a.model == Model::Dynamic && sc.control_rate == ControlRate::Continuous {
         bail!("{CLI_FILE}: `--control-rate`: continuous control runs only on the kinematic model");
@@ -264,14 +254,7 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(csv) = &a.csv {
         check_writable(csv).with_context(|| format!("`--csv` {}", csv.display()))?;
     }
-    if !(a.pose_rate.is_finite() && a.pose_rate > 0.0) {
-        return Err(ConfigError::new(
-            CLI_FILE,
-            "--pose-rate",
-            format!("must be > 0 Hz, got {}", a.pose_rate),
-        )
-        .into());
-    }
+    flags().positive("--pose-rate", a.pose_rate)?;
     let out_file = (!a.no_record).then(|| {
         a.out
             .clone()
@@ -591,14 +574,7 @@ pub fn run_validation(a: &ValidateArgs) -> anyhow::Result<Vec<crate::validate::S
     use rayon::prelude::*;
     use std::io::IsTerminal;
 
-    if !(a.settle_tol.is_finite() && a.settle_tol > 0.0) {
-        return Err(ConfigError::new(
-            CLI_FILE,
-            "--settle-tol",
-            format!("must be > 0 m, got {}", a.settle_tol),
-        )
-        .into());
-    }
+    flags().positive("--settle-tol", a.settle_tol)?;
     if a.seeds == Some(0) {
         return Err(ConfigError::new(CLI_FILE, "--seeds", "must be ≥ 1").into());
     }

@@ -68,15 +68,6 @@ impl<'a> Checker<'a> {
             Err(self.err(key, format!("must be >= 0, got {v}")))
         }
     }
-
-    pub fn in_range(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<f64, ConfigError> {
-        self.finite(key, v)?;
-        if (lo..=hi).contains(&v) {
-            Ok(v)
-        } else {
-            Err(self.err(key, format!("must be in [{lo}, {hi}], got {v}")))
-        }
-    }
 }
 
 /// Parse a TOML document into `T`, turning serde's message into a

@@ -1,7 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 use garcia_twin::scenario::Scenario;
@@ -44,14 +44,6 @@ pub fn run(sc: &Scenario, model: Model) -> Trace {
     let mut tr = Trace::default();
     sim::run(sc, model, RunOptions::default(), &mut tr).unwrap();
     tr
-}
-
-pub fn scenario_path(rel: &str) -> PathBuf {
-    root().join(rel)
-}
-
-pub fn exists(p: &Path) -> bool {
-    p.exists()
 }
 
 /// The `garcia-twin` binary built for these tests.
