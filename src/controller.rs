@@ -60,6 +60,8 @@ pub struct LawOutput {
     /// W of eq. 23 and its closed-form derivative along the continuous closed loop.
     pub w: f64,
     pub w_dot: f64,
+    /// The desired path speed v_d the law was evaluated with.
+    pub v_d: f64,
 }
 
 /// Evaluate the law at `pose` with controller states `st` and desired speed
@@ -149,6 +151,7 @@ pub fn evaluate(
         reference: Pose::new(pp.p.x, pp.p.y, psi_r),
         w,
         w_dot,
+        v_d,
     }
 }
 
@@ -199,13 +202,13 @@ impl Controller<'_> {
     }
 
     /// The signals of one update, for traces and recordings.
-    pub fn signals(&self, t: f64, out: &LawOutput) -> ControlSignals {
-        signals(self.state, self.profile.at(t).0, out)
+    pub fn signals(&self, out: &LawOutput) -> ControlSignals {
+        signals(self.state, out)
     }
 }
 
 /// Trace row of the controller from its state and output.
-pub fn signals(st: ControllerState, v_d: f64, out: &LawOutput) -> ControlSignals {
+pub fn signals(st: ControllerState, out: &LawOutput) -> ControlSignals {
     ControlSignals {
         theta: st.theta,
         omega_s: st.omega_s,
@@ -217,7 +220,7 @@ pub fn signals(st: ControllerState, v_d: f64, out: &LawOutput) -> ControlSignals
         zeta: out.zeta,
         w: out.w,
         w_dot: out.w_dot,
-        v_d,
+        v_d: out.v_d,
         reference: out.reference,
     }
 }

@@ -130,7 +130,7 @@ pub fn run(
         (Model::Kinematic, ControlRate::Continuous) => run_continuous(scenario, clock, opts, obs),
         (Model::Kinematic, ControlRate::Hz(hz)) => {
             let mut plant = Unicycle::new(scenario.initial_pose, clock.dt());
-            run_sampled(scenario, &mut plant, hz, opts, obs)
+            run_sampled(scenario, &mut plant, "kinematic (sampled)", hz, opts, obs)
         }
         (Model::Dynamic, ControlRate::Continuous) => Err(SimError::Setup(
             "continuous control runs only on the kinematic plant; give the twin a rate in Hz"
@@ -143,7 +143,7 @@ pub fn run(
                 scenario.initial_pose,
             )
             .map_err(|e| SimError::Setup(format!("{e:#}")))?;
-            run_sampled(scenario, &mut plant, hz, opts, obs)
+            run_sampled(scenario, &mut plant, "dynamic", hz, opts, obs)
         }
     }
 }
@@ -235,7 +235,7 @@ pub fn run_continuous(
             velocity: [out.v * c, out.v * s],
             measured: pose,
             odometry: None,
-            control: controller::signals(st, scenario.speed.at(t).0, &out),
+            control: controller::signals(st, &out),
             wheels: None,
         });
         if k == n {
@@ -262,6 +262,7 @@ pub fn run_continuous(
 pub fn run_sampled(
     scenario: &Scenario,
     plant: &mut dyn Plant,
+    plant_name: &str,
     control_hz: f64,
     opts: RunOptions<'_>,
     obs: &mut dyn Observer,
@@ -283,15 +284,7 @@ pub fn run_sampled(
     let mut held: Option<LawOutput> = None;
     let mut row = 0u64;
     let n = clock.steps_in(scenario.duration);
-    start_event(
-        obs,
-        scenario,
-        if plant.wheels().is_some() {
-            "dynamic"
-        } else {
-            "kinematic (sampled)"
-        },
-    );
+    start_event(obs, scenario, plant_name);
     for k in 0..=n {
         let t_ns = clock.t_ns(k);
         let t = t_ns as f64 * 1e-9;
@@ -325,7 +318,7 @@ pub fn run_sampled(
                 velocity: plant.velocity(),
                 measured,
                 odometry: plant.odometry(),
-                control: ctrl.signals(t, &out),
+                control: ctrl.signals(&out),
                 wheels: plant.wheels(),
             });
             row += 1;
