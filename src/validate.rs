@@ -169,7 +169,8 @@ pub fn validate_scenario(sc: &Scenario, opts: &ValidateOptions) -> anyhow::Resul
     let dev = deviation(&kin, &sk, &twin, &st);
     let monte_carlo = if sc.sensor.is_noisy() {
         let n = opts.seeds.or(sc.monte_carlo.map(|m| m.seeds)).unwrap_or(8);
-        Some(monte_carlo(sc, n, opts.settle_tol)?)
+        let first = seed_track(sc, &kin, &sk, &twin, &st);
+        Some(tube(sc, n, opts.settle_tol, first)?)
     } else {
         None
     };
@@ -193,23 +194,35 @@ pub fn validate_scenario(sc: &Scenario, opts: &ValidateOptions) -> anyhow::Resul
     Ok(rep)
 }
 
+/// Cross-track distances after settling of one seed: (kinematic, twin).
+type SeedTrack = (Vec<f64>, Vec<f64>);
+
+fn seed_track(sc: &Scenario, kin: &Trace, sk: &Summary, twin: &Trace, st: &Summary) -> SeedTrack {
+    let ct = |tr: &Trace, s: &Summary| {
+        s.settling_time_s
+            .map(|t0| metrics::cross_track(sc.path.as_ref(), &tr.samples, t0))
+            .unwrap_or_default()
+    };
+    (ct(kin, sk), ct(twin, st))
+}
+
 /// Cross-track tube over seeds `seed, seed + 1, …`, each seed independent, so
 /// the result does not depend on how rayon schedules them.
 pub fn monte_carlo(sc: &Scenario, seeds: u32, settle_tol: f64) -> anyhow::Result<Tube> {
-    /// Cross-track distances after settling of one seed: (kinematic, twin).
-    type SeedTrack = (Vec<f64>, Vec<f64>);
-    let per_seed: Vec<SeedTrack> = (0..seeds)
+    let (kin, sk, twin, st) = run_pair(sc, sc.seed, settle_tol)?;
+    tube(sc, seeds, settle_tol, seed_track(sc, &kin, &sk, &twin, &st))
+}
+
+/// The tube from the scenario's own seed, already run (`first`), and `seeds − 1` more.
+fn tube(sc: &Scenario, seeds: u32, settle_tol: f64, first: SeedTrack) -> anyhow::Result<Tube> {
+    let rest: Vec<SeedTrack> = (1..seeds)
         .into_par_iter()
         .map(|i| {
             let (kin, sk, twin, st) = run_pair(sc, sc.seed + i as u64, settle_tol)?;
-            let ct = |tr: &Trace, s: &Summary| {
-                s.settling_time_s
-                    .map(|t0| metrics::cross_track(sc.path.as_ref(), &tr.samples, t0))
-                    .unwrap_or_default()
-            };
-            Ok((ct(&kin, &sk), ct(&twin, &st)))
+            Ok(seed_track(sc, &kin, &sk, &twin, &st))
         })
         .collect::<anyhow::Result<_>>()?;
+    let per_seed: Vec<SeedTrack> = std::iter::once(first).chain(rest).collect();
     let pooled = |f: fn(&SeedTrack) -> &Vec<f64>| {
         let all: Vec<f64> = per_seed.iter().flat_map(|p| f(p).iter().copied()).collect();
         let each: Vec<f64> = per_seed
