@@ -22,6 +22,7 @@ pub mod path;
 pub mod plant;
 pub mod profile;
 pub mod record;
+pub mod registry;
 pub mod replay;
 pub mod robot;
 pub mod scenario;

@@ -103,7 +103,8 @@ pub enum PathSpec {
     },
 }
 
-/// Why a path was rejected; `field` is relative to the `[path]` table.
+/// Why a path was rejected; `field` is relative to the `[path]` table (empty:
+/// the path as a whole, e.g. not regular).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{reason}")]
 pub struct PathError {
@@ -204,7 +205,7 @@ pub fn check_regular(path: &dyn Path) -> Result<(), PathError> {
             && pp.p.iter().all(|x| x.is_finite())
             && pp.d2.iter().all(|x| x.is_finite()))
         {
-            return Err(perr("kind", format!("the path is not finite at θ = {th}")));
+            return Err(perr("", format!("the path is not finite at θ = {th}")));
         }
         s_max = s_max.max(s);
         if s < s_min {
@@ -214,7 +215,7 @@ pub fn check_regular(path: &dyn Path) -> Result<(), PathError> {
     }
     if s_min <= 1e-9 * s_max.max(1e-12) {
         return Err(perr(
-            "kind",
+            "",
             format!("the path is not regular: s(θ) = |Y_r'(θ)| = {s_min:e} at θ = {at}"),
         ));
     }

@@ -189,6 +189,11 @@ impl Robot {
     /// Check every value; the first problem is returned.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let c = Checker::new(&self.source);
+        // The hard ranges of the registry first: no robot has a 1e308 m wheel,
+        // and the solvers are only sure to finish inside them.
+        for (key, v) in self.values() {
+            c.param(key, v)?;
+        }
         let g = &self.geometry;
         c.positive("geometry.wheel_radius", g.wheel_radius)?;
         if let Some(r) = g.wheel_radius_left {
@@ -240,6 +245,30 @@ impl Robot {
             w.caster_rolling_resistance,
         )?;
         c.positive("wheels.max_wheel_speed", w.max_wheel_speed)?;
+        // Statics of the tripod (wheels at x = 0, y = ±B/2, caster at x_c):
+        // the caster carries m g x/x_c and the wheels (m g − N_c)/2 ± m g y/B;
+        // a negative one means the robot tips over at rest.
+        let caster_share = m.com_x / w.caster_x;
+        let half = (1.0 - caster_share) / 2.0;
+        let side = m.com_y / g.wheel_separation;
+        if caster_share < 0.0 || half - side.abs() < 0.0 {
+            let key = if caster_share < 0.0 || half < 0.0 {
+                "inertia.com_x"
+            } else {
+                "inertia.com_y"
+            };
+            return Err(c.err(
+                key,
+                format!(
+                    "the centre of mass ({}, {}) lies outside the support triangle of the wheels \
+                     (0, ±{}) and the caster ({}, 0): the robot would tip over at rest",
+                    crate::error::fmt_value(m.com_x),
+                    crate::error::fmt_value(m.com_y),
+                    g.wheel_separation / 2.0,
+                    w.caster_x
+                ),
+            ));
+        }
         let mo = &self.motor;
         c.positive("motor.battery_voltage", mo.battery_voltage)?;
         c.positive("motor.resistance", mo.resistance)?;
@@ -268,6 +297,59 @@ impl Robot {
             return Err(c.err("wheel_speed_loop.encoder_ticks_per_rev", "must be > 0"));
         }
         self.validate_provenance(&c)
+    }
+
+    /// Every numeric parameter under its registry key (`crate::registry`);
+    /// optional ones only when given.
+    pub fn values(&self) -> Vec<(&'static str, f64)> {
+        let (g, m, w, mo, l) = (
+            &self.geometry,
+            &self.inertia,
+            &self.wheels,
+            &self.motor,
+            &self.wheel_speed_loop,
+        );
+        let mut out = vec![
+            ("geometry.wheel_radius", g.wheel_radius),
+            ("geometry.wheel_separation", g.wheel_separation),
+            ("geometry.length", g.length),
+            ("geometry.width", g.width),
+            ("geometry.axle_to_nose", g.axle_to_nose),
+            ("geometry.height", g.height),
+            ("inertia.mass", m.mass),
+            ("inertia.yaw_inertia", m.yaw_inertia),
+            ("inertia.com_x", m.com_x),
+            ("inertia.com_y", m.com_y),
+            ("inertia.com_z", m.com_z),
+            ("wheels.wheel_inertia", w.wheel_inertia),
+            ("wheels.caster_x", w.caster_x),
+            (
+                "wheels.caster_rolling_resistance",
+                w.caster_rolling_resistance,
+            ),
+            ("wheels.max_wheel_speed", w.max_wheel_speed),
+            ("motor.battery_voltage", mo.battery_voltage),
+            ("motor.resistance", mo.resistance),
+            ("motor.torque_constant", mo.torque_constant),
+            ("motor.gear_ratio", mo.gear_ratio),
+            ("motor.gear_efficiency", mo.gear_efficiency),
+            ("motor.rotor_inertia", mo.rotor_inertia),
+            ("motor.viscous_friction", mo.viscous_friction),
+            ("wheel_speed_loop.rate_hz", l.rate_hz),
+            ("wheel_speed_loop.kp", l.kp),
+            ("wheel_speed_loop.ki", l.ki),
+        ];
+        let optional = [
+            ("geometry.wheel_radius_left", g.wheel_radius_left),
+            ("geometry.wheel_radius_right", g.wheel_radius_right),
+            ("motor.current_limit", mo.current_limit),
+            (
+                "wheel_speed_loop.encoder_ticks_per_rev",
+                l.encoder_ticks_per_rev.map(f64::from),
+            ),
+        ];
+        out.extend(optional.into_iter().filter_map(|(k, v)| v.map(|v| (k, v))));
+        out
     }
 
     fn validate_provenance(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
@@ -348,58 +430,14 @@ impl Robot {
         Ok(())
     }
 
-    /// Values that are valid but implausible for a small robot, each naming its key.
+    /// Values that are valid but implausible for a small robot, each naming
+    /// its key (the plausible ranges of `crate::registry`).
     pub fn warnings(&self) -> Vec<ConfigWarning> {
         let c = Checker::new(&self.source);
         let mut w = Vec::new();
-        let g = &self.geometry;
-        for (k, r) in [
-            ("geometry.wheel_radius", Some(g.wheel_radius)),
-            ("geometry.wheel_radius_left", g.wheel_radius_left),
-            ("geometry.wheel_radius_right", g.wheel_radius_right),
-        ] {
-            if let Some(r) = r {
-                c.above(&mut w, k, r, 0.5, "m", "a large wheel for a small robot");
-            }
+        for (key, v) in self.values() {
+            c.plausible(&mut w, key, v);
         }
-        let wide = "wide for a small robot";
-        c.above(
-            &mut w,
-            "geometry.wheel_separation",
-            g.wheel_separation,
-            2.0,
-            "m",
-            wide,
-        );
-        let heavy = "heavy for a small robot";
-        c.above(
-            &mut w,
-            "inertia.mass",
-            self.inertia.mass,
-            100.0,
-            "kg",
-            heavy,
-        );
-        let high = "high for a small robot's centre of mass";
-        c.above(&mut w, "inertia.com_z", self.inertia.com_z, 1.0, "m", high);
-        let fast = "fast for a small robot's wheels";
-        c.above(
-            &mut w,
-            "wheels.max_wheel_speed",
-            self.wheels.max_wheel_speed,
-            10.0,
-            "m/s",
-            fast,
-        );
-        let volts = "a high voltage for a small robot's battery";
-        c.above(
-            &mut w,
-            "motor.battery_voltage",
-            self.motor.battery_voltage,
-            60.0,
-            "V",
-            volts,
-        );
         w
     }
 

@@ -237,7 +237,12 @@ impl Scenario {
     /// anchors the relative robot asset path.
     pub fn from_toml(path: &FsPath, text: &str) -> Result<Self, ConfigError> {
         let f: File = parse_toml(path, text)?;
+        // The same text as a tree, for the registry's hard ranges.
+        let raw: toml::Table = parse_toml(path, text)?;
         let c = Checker::new(path);
+        // Every number against the registry's hard range first: a value no
+        // robot has is named by its own key before anything is derived from it.
+        c.params_in("", &raw)?;
         let name = match &f.name {
             Some(n) if n.trim().is_empty() => return Err(c.err("name", "must not be empty")),
             Some(n) if n.contains(['/', '\\']) => {
@@ -290,9 +295,10 @@ impl Scenario {
                 ));
             }
         };
-        let built = path_spec
-            .build()
-            .map_err(|e| c.err(&format!("path.{}", e.field), e.reason))?;
+        let built = path_spec.build().map_err(|e| match e.field {
+            "" => c.err("path", e.reason),
+            f => c.err(&format!("path.{f}"), e.reason),
+        })?;
         let path_arc: Arc<dyn Path> = Arc::from(built);
 
         let i = f.initial;
@@ -447,49 +453,25 @@ impl Scenario {
         let log = f.log.unwrap_or_default();
         log.validate(&c)?;
 
-        // Plausibility: the asset's values against the asset, the scenario's against it.
+        // Plausibility: the asset's values against the asset, the scenario's
+        // against it (the registry's plausible ranges).
         let mut plausibility = nominal.warnings();
         let w = &mut plausibility;
-        let mu = "more grip than rubber on any floor";
-        c.above(w, "physics.friction", f.physics.friction, 2.0, "", mu);
-        let g_far = "far from Earth's 9.81 m/s²";
-        c.above(w, "physics.gravity", f.physics.gravity, 30.0, "m/s²", g_far);
-        if f.physics.gravity < 1.0 {
-            w.push(ConfigWarning {
-                file: path.to_path_buf(),
-                key: "physics.gravity".into(),
-                reason: format!(
-                    "{} m/s² is {g_far} (below 1 m/s²); the run goes on with it",
-                    f.physics.gravity
-                ),
-            });
-        }
-        let heavy = "heavy for a small robot";
-        c.above(w, "robot.payload", rf.payload, 100.0, "kg", heavy);
-        if let Some(m) = rf.mass {
-            c.above(w, "robot.mass", m, 100.0, "kg", heavy);
-        }
-        let large = "a large wheel for a small robot";
-        for (k, r) in [
+        c.plausible(w, "physics.friction", f.physics.friction);
+        c.plausible(w, "physics.gravity", f.physics.gravity);
+        c.plausible(w, "robot.payload", rf.payload);
+        for (k, v) in [
+            ("robot.mass", rf.mass),
             ("robot.wheel_radius", rf.wheel_radius),
             ("robot.wheel_radius_left", rf.wheel_radius_left),
             ("robot.wheel_radius_right", rf.wheel_radius_right),
         ] {
-            if let Some(r) = r {
-                c.above(w, k, r, 0.5, "m", large);
+            if let Some(v) = v {
+                c.plausible(w, k, v);
             }
         }
-        let top = controller.speed.max_abs();
-        c.above(
-            w,
-            "controller.speed",
-            top,
-            10.0,
-            "m/s",
-            "fast for a small robot",
-        );
-        let noisy = "a lot of position noise for a motion-capture system";
-        c.above(w, "sensor.noise_xy", f.sensor.noise_xy, 1.0, "m", noisy);
+        c.plausible(w, "controller.speed", controller.speed.max_abs());
+        c.plausible(w, "sensor.noise_xy", f.sensor.noise_xy);
 
         Ok(Scenario {
             plausibility,

@@ -56,16 +56,29 @@ pub struct Ticker {
     dt_ns: u128,
 }
 
+/// The slowest rate a [`Ticker`] takes [Hz]: one firing in 1000 s.
+pub const MIN_RATE_HZ: f64 = 1e-3;
+
 impl Ticker {
     /// A task at `rate_hz` on `clock`. The rate must be positive and not above the clock's.
     pub fn new(clock: Clock, rate_hz: f64) -> Result<Self, String> {
+        let v = crate::error::fmt_value;
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
-            return Err(format!("must be a positive rate in Hz, got {rate_hz}"));
+            return Err(format!("must be a positive rate in Hz, got {}", v(rate_hz)));
+        }
+        // The rate is kept in µHz: below a mHz the count would round to no
+        // firing at all (and divide by zero).
+        if rate_hz < MIN_RATE_HZ {
+            return Err(format!(
+                "{} Hz is below the slowest rate the scheduler takes ({MIN_RATE_HZ} Hz)",
+                v(rate_hz)
+            ));
         }
         let physics = clock.rate_hz();
         if rate_hz > physics * (1.0 + 1e-12) {
             return Err(format!(
-                "{rate_hz} Hz is above the physics rate of {physics} Hz (physics_dt = {} s)",
+                "{} Hz is above the physics rate of {physics} Hz (physics_dt = {} s)",
+                v(rate_hz),
                 clock.dt()
             ));
         }

@@ -130,7 +130,7 @@ pub fn load_scenario(
     let mut sc = Scenario::load(&path)?;
     print_warnings(&sc);
     if let Some(d) = duration {
-        sc.duration = flags().positive("--duration", d)?;
+        sc.duration = flags().param_as("--duration", "duration", d)?;
     }
     if let Some(r) = control_rate {
         sc.control_rate = parse_rate(r, &sc)?;

@@ -401,14 +401,24 @@ fn slide_newton(p: &Problem, start: [f64; 2]) -> (Solution, bool) {
         // Levenberg damping where the Hessian is not positive definite.
         let scale = h[0][0].abs().max(h[1][1].abs()).max(f64::MIN_POSITIVE);
         let mut lambda = 0.0;
+        // Bounded: 40 decades of damping dominate any finite Hessian; a
+        // non-finite one (a run already blown up) ends the solve unconverged.
+        let mut raises = 0;
         while !(h[0][0] + lambda > 0.0
             && (h[0][0] + lambda) * (h[1][1] + lambda) - h[0][1] * h[1][0] > 0.0)
         {
+            if raises == 40 {
+                break;
+            }
+            raises += 1;
             lambda = if lambda == 0.0 {
                 1e-8 * scale
             } else {
                 10.0 * lambda
             };
+        }
+        if raises == 40 {
+            break;
         }
         h[0][0] += lambda;
         h[1][1] += lambda;
