@@ -139,6 +139,10 @@ impl Param {
             } else {
                 format!("{}{u}", fmt_value(self.min.value))
             };
+            // A sign error reads as one, with the bound after it.
+            if v <= 0.0 && self.min.value > 0.0 {
+                return Some(format!("must be > 0 ({op} {lo}), got {}", fmt_value(v)));
+            }
             return Some(format!("must be {op} {lo}, got {}", fmt_value(v)));
         }
         if let Some(z) = self.zero_or_at_least

@@ -13,7 +13,10 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::controller::{self, Controller, ControllerState, LawOutput, LawWarning};
+use crate::controller::{
+    self, Command, ControlError, ControlInput, Controller, ControllerState, LawOutput, LawRunner,
+    LawWarning,
+};
 use crate::geometry::Pose;
 use crate::plant::kinematic::{Unicycle, unicycle_rhs};
 use crate::plant::{DynamicSummary, Plant, PlantCommand};
@@ -93,6 +96,9 @@ pub enum SimError {
     NonFinite { t: f64, what: String },
     #[error("interrupted at t = {t:.3} s")]
     Interrupted { t: f64 },
+    /// A [`Controller`] gave up: its own words.
+    #[error("the controller failed at t = {t:.3} s: {message}")]
+    Controller { t: f64, message: String },
     #[error("{0}")]
     Setup(String),
 }
@@ -174,16 +180,8 @@ fn sampled_plant(
 }
 
 fn check_finite(t: f64, out: &LawOutput, st: ControllerState) -> Result<(), SimError> {
-    let vals = [
-        ("v", out.v),
-        ("ω", out.omega),
-        ("θ", st.theta),
-        ("ω_s", st.omega_s),
-        ("θ̇", out.theta_dot),
-        ("ω̇_s", out.omega_s_dot),
-    ];
-    match vals.iter().find(|(_, v)| !v.is_finite()) {
-        Some((what, _)) => Err(SimError::NonFinite {
+    match controller::non_finite(out, st) {
+        Some(what) => Err(SimError::NonFinite {
             t,
             what: format!("controller output {what}"),
         }),
@@ -325,31 +323,115 @@ pub struct Update {
     pub warning: Option<LawWarning>,
 }
 
-/// The closed loop's source: the law, its states integrated over each hold.
-struct ClosedLoop<'p> {
-    ctrl: Controller<'p>,
-    held: Option<LawOutput>,
+/// The closed loop's source: a [`Controller`] (a built-in law or one of the
+/// user's), its commands turned into the plant's.
+struct ClosedLoop<'c, 'p> {
+    ctrl: &'c mut dyn Controller,
+    path: &'p dyn crate::path::Path,
+    profile: &'p crate::profile::SpeedProfile,
+    /// The r and B of eq. 39 (the scenario's `controller.wheel_radius`, `…_separation`).
+    wheel_radius: f64,
+    wheel_separation: f64,
+    /// θ of the closest point of the path, tracked for the signals of a
+    /// controller that records none, and how far past an open path it looks.
+    closest: f64,
+    reach: f64,
 }
 
-impl CommandSource for ClosedLoop<'_> {
+impl<'c, 'p> ClosedLoop<'c, 'p> {
+    fn new(scenario: &'p Scenario, ctrl: &'c mut dyn Controller) -> Self {
+        let path = scenario.path.as_ref();
+        let p0 = scenario.initial_pose;
+        let reach = (scenario.speed.max_abs() * scenario.duration).max(1.0);
+        Self {
+            ctrl,
+            path,
+            profile: &scenario.speed,
+            wheel_radius: scenario.controller_wheel_radius,
+            wheel_separation: scenario.controller_wheel_separation,
+            closest: controller::closest::global(
+                path,
+                nalgebra::Vector2::new(p0.x, p0.y),
+                scenario.initial_state.theta,
+                reach,
+            ),
+            reach,
+        }
+    }
+}
+
+impl CommandSource for ClosedLoop<'_, '_> {
     fn update(&mut self, t: f64, measured: Pose, _truth: Pose) -> Result<Update, SimError> {
-        let ctrl = &mut self.ctrl;
-        let out = ctrl.evaluate(t, measured);
-        ctrl.commit(&out);
-        check_finite(t, &out, ctrl.state)?;
-        self.held = Some(out);
+        let (v_d, v_d_dot) = self.profile.at(t);
+        let input = ControlInput {
+            t,
+            measured,
+            path: self.path,
+            v_d,
+            v_d_dot,
+        };
+        let out = self.ctrl.update(&input).map_err(|e| match e {
+            ControlError::NonFinite { what } => SimError::NonFinite {
+                t,
+                what: format!("controller output {what}"),
+            },
+            ControlError::Failed(message) => SimError::Controller { t, message },
+        })?;
+        let (r, b) = (self.wheel_radius, self.wheel_separation);
+        let (v, omega, wheel_speeds) = match out.command {
+            Command::Twist { v, omega } => (v, omega, controller::wheel_speeds(v, omega, r, b)),
+            // The unicycle the wheels make (eq. 39 inverted).
+            Command::Wheels { left, right } => (
+                r * (left + right) / 2.0,
+                r * (right - left) / b,
+                [left, right],
+            ),
+        };
+        for (what, x) in [
+            ("v", v),
+            ("ω", omega),
+            ("left wheel speed", wheel_speeds[0]),
+            ("right wheel speed", wheel_speeds[1]),
+        ] {
+            if !x.is_finite() {
+                return Err(SimError::NonFinite {
+                    t,
+                    what: format!("controller output {what}"),
+                });
+            }
+        }
+        let control = match out.signals {
+            Some(signals) => signals,
+            None => {
+                let p = nalgebra::Vector2::new(measured.x, measured.y);
+                self.closest = controller::closest::track(self.path, p, self.closest, self.reach).0;
+                controller::signals(&LawOutput::against_reference(
+                    self.path,
+                    self.closest,
+                    measured,
+                    v,
+                    omega,
+                    0.0,
+                    f64::NAN,
+                    f64::NAN,
+                    v_d,
+                    None,
+                ))
+            }
+        };
         Ok(Update {
-            command: ctrl.command(&out),
-            control: controller::signals(&out),
+            command: crate::plant::PlantCommand {
+                v,
+                omega,
+                wheel_speeds,
+            },
+            control,
             warning: out.warning,
         })
     }
 
-    /// The controller's states integrate over the hold (forward Euler per physics step).
     fn hold(&mut self, dt: f64) {
-        if let Some(out) = &self.held {
-            self.ctrl.advance(out, dt);
-        }
+        self.ctrl.hold(dt);
     }
 }
 
@@ -364,17 +446,15 @@ pub fn run_sampled(
 ) -> Result<RunEnd, SimError> {
     let path = scenario.path.as_ref();
     let law = scenario.law();
-    let mut source = ClosedLoop {
-        ctrl: Controller {
-            path,
-            law,
-            profile: scenario.speed.clone(),
-            state: law.initial_state(path, scenario.initial_pose, scenario.initial_state),
-            wheel_radius: scenario.controller_wheel_radius,
-            wheel_separation: scenario.controller_wheel_separation,
-        },
-        held: None,
-    };
+    let mut runner = LawRunner::new(
+        path,
+        law,
+        scenario.speed.clone(),
+        law.initial_state(path, scenario.initial_pose, scenario.initial_state),
+        scenario.controller_wheel_radius,
+        scenario.controller_wheel_separation,
+    );
+    let mut source = ClosedLoop::new(scenario, &mut runner);
     run_driven(
         scenario,
         plant,
@@ -384,6 +464,33 @@ pub fn run_sampled(
         opts,
         obs,
     )
+}
+
+/// Run `scenario` on `model` closed by `controller` instead of the
+/// scenario's own law: the sampled loop at `[controller] rate_hz`, with the
+/// scenario's sensor (rate, latency, noise), path, v_d(t) and the r and B
+/// of eq. 39. A controller that records no signals is measured against the
+/// closest point of the path.
+pub fn run_controller(
+    scenario: &Scenario,
+    model: Model,
+    controller: &mut dyn Controller,
+    opts: RunOptions<'_>,
+    obs: &mut dyn Observer,
+) -> Result<RunEnd, SimError> {
+    if scenario.commands.is_some() {
+        return Err(SimError::Setup(
+            "an open-loop scenario ([commands]) has no place for a controller".into(),
+        ));
+    }
+    let ControlRate::Hz(hz) = scenario.control_rate else {
+        return Err(SimError::Setup(
+            "a controller runs in the sampled loop: give [controller] rate_hz in Hz".into(),
+        ));
+    };
+    let (mut plant, name) = sampled_plant(scenario, model)?;
+    let mut source = ClosedLoop::new(scenario, controller);
+    run_driven(scenario, plant.as_mut(), name, hz, &mut source, opts, obs)
 }
 
 /// The sampled loop: `plant` stepped on the physics clock for the scenario's

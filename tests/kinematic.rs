@@ -128,7 +128,7 @@ fn bad_scenarios_name_the_file_key_and_reason() {
             "wrong_type",
             base.replace("duration = 40.0", "duration = \"long\""),
             "duration",
-            "invalid type",
+            "must be a number, got \"long\"",
         ),
         (
             "zero_gain",
@@ -164,7 +164,7 @@ fn bad_scenarios_name_the_file_key_and_reason() {
             "bad_path",
             base.replace("a = 1.0", "a = 0.0"),
             "path.a",
-            "not regular",
+            "must be > 0",
         ),
         (
             "rate_too_high",

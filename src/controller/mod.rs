@@ -29,7 +29,7 @@
 //! closed-form derivative (NaN for pure pursuit, which has none); ω_s and ζ
 //! exist only for the maneuvering law (NaN otherwise).
 
-pub(crate) mod closest;
+pub mod closest;
 pub mod kanayama;
 pub mod maneuvering;
 pub mod pure_pursuit;
@@ -375,20 +375,169 @@ pub fn wheel_speeds(v: f64, omega: f64, wheel_radius: f64, wheel_separation: f64
     ]
 }
 
-/// A law as it runs on a robot: law, state, speed profile and the geometry
-/// it assumes for eq. 39.
-#[derive(Debug)]
-pub struct Controller<'p> {
-    pub path: &'p dyn Path,
-    pub law: Law,
-    pub profile: SpeedProfile,
-    pub state: ControllerState,
-    /// The r and B the controller believes the robot has (eq. 39).
-    pub wheel_radius: f64,
-    pub wheel_separation: f64,
+/// What a [`Controller`] sees at one update of the sampled loop.
+#[derive(Clone, Copy)]
+pub struct ControlInput<'a> {
+    /// Time of the update [s].
+    pub t: f64,
+    /// The measured pose of P: the scenario's sensor, with its rate, latency
+    /// and noise (never the plant's true pose).
+    pub measured: Pose,
+    /// The path to follow.
+    pub path: &'a dyn Path,
+    /// Desired speed along the path v_d(t) [m/s] and its rate v̇_d(t) [m/s²].
+    pub v_d: f64,
+    /// v̇_d(t) [m/s²].
+    pub v_d_dot: f64,
 }
 
-impl Controller<'_> {
+/// What a [`Controller`] commands: a unicycle twist, turned into wheel speeds
+/// by eq. 39 with the scenario's `controller.wheel_radius` and
+/// `controller.wheel_separation`, or the wheel speeds themselves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Forward speed v [m/s] and yaw rate ω [rad/s].
+    Twist {
+        /// v [m/s].
+        v: f64,
+        /// ω [rad/s].
+        omega: f64,
+    },
+    /// Wheel speeds [rad/s].
+    Wheels {
+        /// Left wheel [rad/s].
+        left: f64,
+        /// Right wheel [rad/s].
+        right: f64,
+    },
+}
+
+/// A [`Controller`]'s answer at one update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    /// The command, held until the next update.
+    pub command: Command,
+    /// The signals to record (θ, the errors of eq. 17, W, …). `None`: the
+    /// loop records the errors against the closest point of the path, as it
+    /// does for pure pursuit.
+    pub signals: Option<ControlSignals>,
+    /// A law outside its domain (its onset becomes a warning event).
+    pub warning: Option<LawWarning>,
+}
+
+impl ControlOutput {
+    /// A twist command with nothing else to record.
+    pub fn twist(v: f64, omega: f64) -> Self {
+        Self {
+            command: Command::Twist { v, omega },
+            signals: None,
+            warning: None,
+        }
+    }
+
+    /// A wheel-speed command [rad/s] with nothing else to record.
+    pub fn wheels(left: f64, right: f64) -> Self {
+        Self {
+            command: Command::Wheels { left, right },
+            signals: None,
+            warning: None,
+        }
+    }
+}
+
+/// Why a [`Controller`] could not answer; the run stops with it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    /// One of its values is NaN or infinite (`what` names it: `v`, `θ`, …).
+    #[error("non-finite controller output {what}")]
+    NonFinite {
+        /// The value.
+        what: String,
+    },
+    /// Anything else, in the controller's words.
+    #[error("{0}")]
+    Failed(String),
+}
+
+/// A path-following law: the interface of the four built-in laws
+/// ([`LawRunner`]) and of a law of your own.
+///
+/// The sampled loop (`sim::run_controller`) calls [`Controller::update`] at
+/// the scenario's control rate with the latest measured pose, holds its
+/// command until the next update, and calls [`Controller::hold`] once per
+/// physics step in between, where a law integrates its own states.
+///
+/// ```
+/// use garcia_twin::controller::{ControlError, ControlInput, ControlOutput, Controller};
+///
+/// /// Drive at v_d and steer toward the path's closest point ahead.
+/// struct Steer;
+///
+/// impl Controller for Steer {
+///     fn update(&mut self, input: &ControlInput<'_>) -> Result<ControlOutput, ControlError> {
+///         Ok(ControlOutput::twist(input.v_d, -0.5 * input.measured.psi))
+///     }
+/// }
+/// let out = Steer.update(&ControlInput {
+///     t: 0.0,
+///     measured: garcia_twin::geometry::Pose::new(0.0, 0.0, 0.2),
+///     path: garcia_twin::path::PathSpec::Circle { radius: 1.0, center: [0.0, 0.0] }
+///         .build()
+///         .unwrap()
+///         .as_ref(),
+///     v_d: 0.25,
+///     v_d_dot: 0.0,
+/// });
+/// assert_eq!(out.unwrap(), ControlOutput::twist(0.25, -0.1));
+/// ```
+pub trait Controller {
+    /// The command at an update, from the measured pose.
+    fn update(&mut self, input: &ControlInput<'_>) -> Result<ControlOutput, ControlError>;
+    /// One physics step of `dt` [s] between updates, the command held.
+    fn hold(&mut self, _dt: f64) {}
+}
+
+/// A built-in law as it runs on a robot: law, state, speed profile and the
+/// geometry it assumes for eq. 39.
+#[derive(Debug)]
+pub struct LawRunner<'p> {
+    /// The path.
+    pub path: &'p dyn Path,
+    /// The law and its configuration.
+    pub law: Law,
+    /// v_d(t).
+    pub profile: SpeedProfile,
+    /// θ and ω_s.
+    pub state: ControllerState,
+    /// The r the controller believes the robot has (eq. 39).
+    pub wheel_radius: f64,
+    /// The B the controller believes the robot has (eq. 39).
+    pub wheel_separation: f64,
+    /// The last update's output, whose derivatives the holds integrate.
+    held: Option<LawOutput>,
+}
+
+impl<'p> LawRunner<'p> {
+    /// The law at its start: state `state`, nothing held yet.
+    pub fn new(
+        path: &'p dyn Path,
+        law: Law,
+        profile: SpeedProfile,
+        state: ControllerState,
+        wheel_radius: f64,
+        wheel_separation: f64,
+    ) -> Self {
+        Self {
+            path,
+            law,
+            profile,
+            state,
+            wheel_radius,
+            wheel_separation,
+            held: None,
+        }
+    }
+
     /// Evaluate the law at time `t` on the (measured) pose.
     pub fn evaluate(&self, t: f64, pose: Pose) -> LawOutput {
         let (v_d, v_d_dot) = self.profile.at(t);
@@ -414,6 +563,47 @@ impl Controller<'_> {
     pub fn advance(&mut self, out: &LawOutput, dt: f64) {
         self.state.theta += out.theta_dot * dt;
         self.state.omega_s += out.omega_s_dot * dt;
+    }
+}
+
+/// The first non-finite value of a law's output and state, by name.
+pub fn non_finite(out: &LawOutput, st: ControllerState) -> Option<&'static str> {
+    [
+        ("v", out.v),
+        ("ω", out.omega),
+        ("θ", st.theta),
+        ("ω_s", st.omega_s),
+        ("θ̇", out.theta_dot),
+        ("ω̇_s", out.omega_s_dot),
+    ]
+    .into_iter()
+    .find(|(_, v)| !v.is_finite())
+    .map(|(what, _)| what)
+}
+
+impl Controller for LawRunner<'_> {
+    fn update(&mut self, input: &ControlInput<'_>) -> Result<ControlOutput, ControlError> {
+        let out = self.evaluate(input.t, input.measured);
+        self.commit(&out);
+        if let Some(what) = non_finite(&out, self.state) {
+            return Err(ControlError::NonFinite { what: what.into() });
+        }
+        self.held = Some(out);
+        Ok(ControlOutput {
+            command: Command::Twist {
+                v: out.v,
+                omega: out.omega,
+            },
+            signals: Some(signals(&out)),
+            warning: out.warning,
+        })
+    }
+
+    /// The controller's states integrate over the hold (forward Euler per physics step).
+    fn hold(&mut self, dt: f64) {
+        if let Some(out) = self.held {
+            self.advance(&out, dt);
+        }
     }
 }
 

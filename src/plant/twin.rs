@@ -687,6 +687,19 @@ impl Plant for Twin {
         }
         self.max_contact_iterations = self.max_contact_iterations.max(sol.iterations);
         if !sol.converged {
+            // Loud on the first: the step is inexact (never seen on a shipped scenario).
+            if self.contact_cap_hits == 0 {
+                self.events.push(Event {
+                    t_ns: self.clock.t_ns(self.k),
+                    kind: EventKind::Warning,
+                    message: format!(
+                        "wheel-floor contact: the Coulomb solve stopped at its cap of {} \
+                         iterations unconverged; the step's impulse is the last iterate \
+                         (counted in contact_iteration_cap_hits)",
+                        sol.iterations
+                    ),
+                });
+            }
             self.contact_cap_hits += 1;
         }
         self.slip = sol.slip;
