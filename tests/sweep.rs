@@ -1281,3 +1281,536 @@ fn the_shipped_sweeps_are_valid_and_have_their_documented_sizes() {
         "a sweep in sweeps/ that this test does not know"
     );
 }
+
+// ------------------------------------------- sizes, limits and hostile input
+
+use garcia_twin::sweep::{Check, Limits};
+
+/// Run `cmd`, killing it and failing if it has not ended after `secs` (a hang
+/// guard, far above what the command needs).
+fn output_within(cmd: &mut std::process::Command, secs: u64) -> std::process::Output {
+    use std::process::Stdio;
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed().as_secs() >= secs {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{cmd:?} did not end within {secs} s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// A plan of `body` (over the paper scenario) with these limits.
+fn plan_with(name: &str, body: &str, max_runs: u64, check: Check) -> Result<Plan, SweepError> {
+    let dir = scratch(name);
+    Plan::expand_with(
+        Spec::load(&sweep_file(&dir, name, body))?,
+        Limits { max_runs, check },
+    )
+}
+
+/// Nine axes of ten values: 10⁹ variants.
+fn billion_body() -> String {
+    let keys = [
+        "controller.gains.k1",
+        "controller.gains.k2",
+        "physics.friction",
+        "initial.x",
+        "initial.y",
+        "initial.psi",
+        "sensor.latency",
+        "sensor.noise_xy",
+        "duration",
+    ];
+    keys.iter()
+        .map(|k| format!("[[axis]]\nkey = \"{k}\"\nlinspace = [0.5, 0.9, 10]\n"))
+        .collect()
+}
+
+#[test]
+fn a_dry_run_of_a_billion_runs_is_sized_without_expanding_it() {
+    let dir = scratch("billion");
+    let f = sweep_file(&dir, "billion", &billion_body());
+    // Past the default limit: refused at once, with the size and the flag.
+    let o = output_within(bin().args(["sweep", s(&f), "--dry-run"]), 60);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("billion.toml")
+            && e.contains("1e9 runs (1e9 variant(s) × 1 model(s) × 1 seed(s))")
+            && e.contains("limit of 1000000 runs")
+            && e.contains("--max-runs"),
+        "{e}"
+    );
+    // With the limit raised, the dry run sizes it and checks its probes.
+    let o = output_within(
+        bin().args(["sweep", s(&f), "--dry-run", "--max-runs", "1000000000"]),
+        60,
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.contains("= 1e9 runs"), "{out}");
+    // The first variant and both ends of each of the 9 linspaces.
+    assert!(out.contains("checked: 10 of 1e9 variants"), "{out}");
+    // In the library: the last variant is computed, not stored.
+    let plan = plan_with("billion-lib", &billion_body(), 1_000_000_000, Check::Probes).unwrap();
+    assert_eq!(plan.run_count(), 1_000_000_000);
+    assert_eq!(plan.checked(), (10, false));
+    let last = plan.variant(999_999_999).values;
+    assert!(last.iter().all(|v| value_f(v) == 0.9), "{last:?}");
+}
+
+#[test]
+fn huge_designs_are_refused_by_their_size_and_never_allocated() {
+    let random = |design: &str, samples: &str| {
+        format!(
+            "design = \"{design}\"\nsamples = {samples}\n[[axis]]\nkey = \"physics.friction\"\nrange = [0.1, 0.9]\n"
+        )
+    };
+    for design in ["random", "latin_hypercube"] {
+        // Was: a panic in raw_vec (capacity overflow).
+        let e = plan_of(
+            &format!("huge-{design}"),
+            &random(design, "9223372036854775807"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("9.223372036854775807e18 runs") && e.contains("--max-runs"),
+            "{e}"
+        );
+        // Was: "memory allocation of 8000000000 bytes failed" (an abort).
+        let e = plan_of(&format!("giga-{design}"), &random(design, "1000000000"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("1e9 runs"), "{e}");
+        // Allowed, it costs what a small one does: points are computed by index.
+        let plan = plan_with(
+            &format!("huge-ok-{design}"),
+            &random(design, "9223372036854775807"),
+            u64::MAX,
+            Check::Probes,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(plan.variant_count(), i64::MAX as usize);
+        for v in [0, 12345, i64::MAX as usize - 1] {
+            let x = value_f(&plan.variant(v).values[0]);
+            assert!((0.1..0.9).contains(&x), "{design} variant {v}: {x}");
+        }
+    }
+    let lin = "[[axis]]\nkey = \"physics.friction\"\nlinspace = [0.1, 0.5, 1000000000]\n";
+    let e = plan_of("giga-linspace", lin).unwrap_err().to_string();
+    assert!(
+        e.contains("1e9 runs") && e.contains("limit of 1000000 runs"),
+        "{e}"
+    );
+    let plan = plan_with("giga-linspace-ok", lin, 1_000_000_000, Check::Probes).unwrap();
+    assert_eq!(value_f(&plan.variant(999_999_999).values[0]), 0.5);
+    assert!((value_f(&plan.variant(499_999_999).values[0]) - 0.3).abs() < 1e-9);
+}
+
+#[test]
+fn max_runs_refuses_a_sweep_past_it_and_is_documented_in_help() {
+    let dir = scratch("max-runs");
+    let f = sweep_file(
+        &dir,
+        "twelve",
+        "seeds = 4\n[[axis]]\nkey = \"sensor.noise_xy\"\nvalues = [0.001, 0.002, 0.003]\n",
+    );
+    let out = dir.join("out");
+    let o = output_within(
+        bin().args(["sweep", s(&f), "--max-runs", "11", "--out", s(&out)]),
+        60,
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("twelve.toml: the sweep has 12 runs (3 variant(s) × 1 model(s) × 4 seed(s)), more than the limit of 11 runs"),
+        "{e}"
+    );
+    assert!(!out.exists(), "nothing is written");
+    let o = output_ok(bin().args(["sweep", s(&f), "--max-runs", "12", "--dry-run"]));
+    let so = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        so.contains("= 12 runs") && so.contains("checked: all 3 variant(s)"),
+        "{so}"
+    );
+    let o = output_within(
+        bin().args(["sweep", s(&f), "--max-runs", "0", "--dry-run"]),
+        60,
+    );
+    assert_eq!(o.status.code(), Some(2), "clap refuses 0");
+    let help = stdout_of(bin().args(["sweep", "--help"]));
+    assert!(
+        help.contains("--max-runs <N>") && help.contains("1000000"),
+        "{help}"
+    );
+}
+
+#[test]
+fn spaces_and_ranges_take_exactly_their_numbers() {
+    let e = bad(
+        "four",
+        "[[axis]]\nkey = \"physics.friction\"\nlinspace = [0.1, 0.5, 3, 4]\n",
+    );
+    assert!(
+        e.contains("four.toml: axis `physics.friction`: `linspace` must be a list of 3 numbers [start, stop, count], got [0.1, 0.5, 3, 4]"),
+        "{e}"
+    );
+    let e = bad(
+        "three",
+        "design = \"random\"\nsamples = 4\n[[axis]]\nkey = \"physics.friction\"\nrange = [0.1, 0.3, 0.5]\n",
+    );
+    assert!(
+        e.contains("three.toml: axis `physics.friction`: `range` must be a list of 2 numbers [lo, hi], got [0.1, 0.3, 0.5]"),
+        "{e}"
+    );
+    let e = bad(
+        "two",
+        "[[axis]]\nkey = \"physics.friction\"\nlogspace = [0.1, 0.5]\n",
+    );
+    assert!(e.contains("`logspace` must be a list of 3 numbers"), "{e}");
+    let e = bad(
+        "frac",
+        "[[axis]]\nkey = \"physics.friction\"\nlinspace = [0.1, 0.5, 2.5]\n",
+    );
+    assert!(
+        e.contains("`linspace`: the count (its third number) must be a whole number ≥ 1, got 2.5"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_sweep_name_is_one_folder_name() {
+    for name in [
+        "..",
+        ".",
+        "",
+        " ",
+        "a/b",
+        "../x",
+        "a\\\\b",
+        "a\\u0000b",
+        "a\\nb",
+    ] {
+        let e = bad("named", &format!("name = \"{name}\"\n"));
+        assert!(
+            e.contains("named.toml: `name` must be one folder name"),
+            "{name}: {e}"
+        );
+    }
+    // Through the command line: refused, and nothing written beside out/sweeps.
+    let dir = scratch("dotdot");
+    let f = sweep_file(&dir, "dotdot", "name = \"..\"\n");
+    let o = output_within(bin().current_dir(&dir).args(["sweep", s(&f)]), 60);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!dir.join("out/results.parquet").exists());
+    assert!(!dir.join("out").exists());
+    assert!(plan_of("fine-name", "name = \"gains v2\"\n").is_ok());
+}
+
+#[test]
+fn wrong_types_in_a_sweep_file_read_in_plain_words() {
+    let cases = [
+        ("seeds = -1\n", "`seeds` must be a whole number ≥ 1, got -1"),
+        ("seeds = 0\n", "`seeds` must be a whole number ≥ 1, got 0"),
+        (
+            "seeds = 2.5\n",
+            "`seeds` must be a whole number ≥ 1, got 2.5",
+        ),
+        (
+            "seeds = \"4\"\n",
+            "`seeds` must be a whole number ≥ 1, got \"4\"",
+        ),
+        (
+            "seeds = 9223372036854775807\n",
+            "`seeds` must be a whole number ≥ 1, at most 4.294967295e9, got 9.223372036854775807e18",
+        ),
+        (
+            "design = \"random\"\nsamples = -1\n[[axis]]\nkey = \"physics.friction\"\nrange = [0.1, 0.9]\n",
+            "`samples` must be a whole number ≥ 1, got -1",
+        ),
+        (
+            "design = \"random\"\nsamples = 4\nseed = -1\n[[axis]]\nkey = \"physics.friction\"\nrange = [0.1, 0.9]\n",
+            "`seed` must be a whole number ≥ 0, got -1",
+        ),
+        (
+            "settle_tol = \"a\"\n",
+            "`settle_tol` must be a number > 0 [m], got \"a\"",
+        ),
+        (
+            "settle_tol = nan\n",
+            "`settle_tol` must be a number > 0 [m], got nan",
+        ),
+        (
+            "models = \"dynamic\"\n",
+            "`models` must be a list of model names",
+        ),
+        ("models = [1]\n", "`models`: unknown model 1"),
+        (
+            "design = 3\n",
+            "`design` must be one of \"grid\", \"random\", \"latin_hypercube\", got 3",
+        ),
+        (
+            "description = 1e308\n",
+            "`description` must be text in quotes, got 1e308",
+        ),
+        (
+            "axis = 5\n",
+            "`axis` must be a list of [[axis]] tables, got 5",
+        ),
+        (
+            "[[axis]]\nkey = 1\nvalues = [1]\n",
+            "`axis[0].key` must be a dot path",
+        ),
+        (
+            "[[axis]]\nkey = \"physics.friction\"\nvalues = 0.5\n",
+            "axis `physics.friction`: `values` must be a list of values",
+        ),
+        (
+            "design = \"random\"\nsamples = 4\n[[axis]]\nkey = \"physics.friction\"\nrange = [0.1, 0.9]\nlog = 1\n",
+            "`log` must be true or false, got 1",
+        ),
+        (
+            "[[axis]]\nkey = \"physics.friction\"\nvalues = [0.5]\nzpi = \"a\"\n",
+            "did you mean `zip`?",
+        ),
+    ];
+    for (i, (body, want)) in cases.iter().enumerate() {
+        let e = bad(&format!("types{i}"), body);
+        assert!(
+            e.contains(&format!("types{i}.toml")) && e.contains(want),
+            "{body}: {e}"
+        );
+        assert_eq!(rust_type_words(&e), Vec::<&str>::new(), "{e}");
+    }
+}
+
+#[test]
+fn absurd_axis_values_are_refused_before_anything_runs() {
+    // The scenario's own checks, on every listed value (a dry run of any size).
+    let e = bad(
+        "nan-value",
+        "[[axis]]\nkey = \"physics.friction\"\nvalues = [0.5, nan]\n",
+    );
+    assert!(
+        e.contains("axis `physics.friction`, variant 1") && e.contains("nan"),
+        "{e}"
+    );
+    // A span past the largest number: its middle values would be NaN.
+    let e = bad(
+        "span",
+        "[[axis]]\nkey = \"initial.x\"\nlinspace = [-1e308, 1e308, 3]\n",
+    );
+    assert!(
+        e.contains("axis `initial.x`: `linspace`: the span from -1e308 to 1e308 is too large"),
+        "{e}"
+    );
+    let e = bad(
+        "span-range",
+        "design = \"random\"\nsamples = 3\n[[axis]]\nkey = \"initial.x\"\nrange = [-1e308, 1e308]\n",
+    );
+    assert!(e.contains("`range`: the span"), "{e}");
+    let e = bad(
+        "inf",
+        "[[axis]]\nkey = \"initial.x\"\nlinspace = [0, inf, 3]\n",
+    );
+    assert!(e.contains("`linspace`: inf is not a finite number"), "{e}");
+    // A large sweep's dry run checks the far end of a linspace (k1 ends at -1).
+    let body = "[[axis]]\nkey = \"controller.gains.k1\"\nlinspace = [1.0, -1.0, 2000001]\n";
+    let e = plan_with("far-end", body, 10_000_000, Check::Probes)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("axis `controller.gains.k1`, variant 2000000 (controller.gains.k1 = -1")
+            && e.contains("must be > 0"),
+        "{e}"
+    );
+    // And a random design's ends of range.
+    let body = "design = \"random\"\nsamples = 100\n[[axis]]\nkey = \"controller.gains.k1\"\nrange = [-1.0, 2.0]\n";
+    let e = plan_with("range-end", body, 1000, Check::Probes)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("axis `controller.gains.k1`") && e.contains("must be > 0"),
+        "{e}"
+    );
+}
+
+/// Rust type names as whole words in a message (none belongs in one).
+fn rust_type_words(msg: &str) -> Vec<&'static str> {
+    const WORDS: &[&str] = &[
+        "u8", "u16", "u32", "u64", "usize", "i32", "i64", "i128", "f32", "f64", "struct", "enum",
+        "Option", "Vec",
+    ];
+    let words: Vec<&str> = msg
+        .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+        .collect();
+    let mut found: Vec<&'static str> = WORDS
+        .iter()
+        .copied()
+        .filter(|w| words.contains(w))
+        .collect();
+    if msg.contains("invalid type") {
+        found.push("invalid type");
+    }
+    found
+}
+
+/// What a fuzz case ended with.
+enum Outcome {
+    Refused(String),
+    Accepted(u64),
+}
+
+/// Parse, validate and size `text` as the sweep file `path` (a dry run: the
+/// probes are checked, nothing is run) in a thread of its own, within `secs`.
+fn dry_run_within(path: &Path, text: String, secs: u64) -> Result<Outcome, String> {
+    let path = path.to_path_buf();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let r = std::panic::catch_unwind(|| {
+            let limits = Limits {
+                check: Check::Probes,
+                ..Limits::default()
+            };
+            match Spec::from_toml(&path, &text).and_then(|s| Plan::expand_with(s, limits)) {
+                Ok(p) => Outcome::Accepted(p.run_count()),
+                Err(e) => Outcome::Refused(e.to_string()),
+            }
+        });
+        let _ = tx.send(r.map_err(|p| {
+            p.downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default()
+        }));
+    });
+    match rx.recv_timeout(std::time::Duration::from_secs(secs)) {
+        Ok(Ok(o)) => Ok(o),
+        Ok(Err(panic)) => Err(format!("panicked: {panic}")),
+        Err(_) => Err(format!("did not end within {secs} s")),
+    }
+}
+
+#[test]
+fn fuzz_every_key_of_the_shipped_sweeps_with_hostile_values() {
+    use toml::Value as V;
+    let hostile: Vec<V> = vec![
+        V::Integer(0),
+        V::Float(-0.0),
+        V::Float(1e-300),
+        V::Float(-1e-300),
+        V::Float(1e308),
+        V::Float(-1e308),
+        V::Float(f64::NAN),
+        V::Float(f64::INFINITY),
+        V::Float(f64::NEG_INFINITY),
+        V::String("a string".into()),
+        V::Boolean(true),
+        V::Array(Vec::new()),
+        V::Integer(i64::MAX),
+        V::Integer(-1),
+    ];
+    // Every key a sweep file or an [[axis]] may have, present in the file or not.
+    const TOP: &[&str] = &[
+        "name",
+        "description",
+        "base",
+        "models",
+        "design",
+        "samples",
+        "seed",
+        "seeds",
+        "settle_tol",
+        "axis",
+    ];
+    const AXIS: &[&str] = &[
+        "key", "values", "linspace", "logspace", "range", "log", "zip",
+    ];
+    let mut files: Vec<PathBuf> = std::fs::read_dir(root().join("sweeps"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 4);
+    let (mut cases, mut accepted) = (0, 0);
+    let mut failures = Vec::new();
+    for file in &files {
+        let doc: toml::Table = toml::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
+        let axes = doc
+            .get("axis")
+            .and_then(|a| a.as_array())
+            .map_or(0, Vec::len);
+        // (where, the key a message must name)
+        let mut keys: Vec<(Option<usize>, &str)> = TOP.iter().map(|k| (None, *k)).collect();
+        for i in 0..axes {
+            keys.extend(AXIS.iter().map(|k| (Some(i), *k)));
+        }
+        for (at, key) in keys {
+            for x in &hostile {
+                let mut d = doc.clone();
+                match at {
+                    None => {
+                        d.insert(key.into(), x.clone());
+                    }
+                    Some(i) => {
+                        let t = d["axis"].as_array_mut().unwrap()[i].as_table_mut().unwrap();
+                        t.insert(key.into(), x.clone());
+                    }
+                }
+                let text = toml::to_string(&d).unwrap();
+                let case = format!(
+                    "{}: {}{key} = {x}",
+                    file.display(),
+                    at.map_or(String::new(), |i| format!("axis[{i}]."))
+                );
+                cases += 1;
+                match dry_run_within(file, text, 10) {
+                    Err(why) => failures.push(format!("{case}: {why}")),
+                    Ok(Outcome::Accepted(runs)) => {
+                        accepted += 1;
+                        if !(1..=Limits::DEFAULT_MAX_RUNS).contains(&runs) {
+                            failures.push(format!("{case}: accepted with {runs} runs"));
+                        }
+                    }
+                    Ok(Outcome::Refused(e)) => {
+                        let names_file = e.contains(&file.display().to_string());
+                        let names_key = e.contains(&format!("`{key}`"))
+                            || e.contains(&format!(".{key}`"))
+                            || e.contains(&format!("`{key} "));
+                        if !(names_file && names_key) {
+                            failures.push(format!(
+                                "{case}: the error does not name the file and `{key}`: {e}"
+                            ));
+                        }
+                        let words = rust_type_words(&e);
+                        if !words.is_empty() {
+                            failures.push(format!("{case}: Rust type names {words:?} in: {e}"));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{cases} cases, {accepted} accepted");
+    assert!(cases > 1000, "{cases}");
+    assert!(
+        failures.is_empty(),
+        "{} of {cases} cases:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}

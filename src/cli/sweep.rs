@@ -14,6 +14,8 @@ use super::common::{checked_threads, progress_bar, worker_pool};
 use super::output::{errln, out, outln};
 use super::{CLI_FILE, flags};
 use crate::error::ConfigError;
+use crate::sweep::plan::{Check, Limits, Size};
+use crate::sweep::spec::count_str;
 use crate::sweep::{self, JobOptions, Plan, Record, Row, Shard, Spec, Status};
 
 #[derive(Debug, Clone, Args)]
@@ -59,9 +61,18 @@ pub struct SweepRunArgs {
     /// Write a Rerun recording for no run, the runs that failed or did not settle, or every run.
     #[arg(long, value_enum, default_value_t = Record::None)]
     pub record: Record,
-    /// Validate the whole sweep and print its size; run nothing.
+    /// Validate the sweep and print its size; run nothing. Checks every
+    /// variant of a sweep of up to 10,000 variants; of a larger one, the
+    /// first variant, every listed value of each axis and the ends of each
+    /// linspace, logspace and range (the sweep itself checks every variant
+    /// before its first run).
     #[arg(long)]
     pub dry_run: bool,
+    /// The most runs (variants × models × seeds) the sweep may have; a larger
+    /// one is refused, with its size, before anything is expanded or written.
+    #[arg(long, value_name = "N", default_value_t = Limits::DEFAULT_MAX_RUNS,
+          value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_runs: u64,
     /// Print run I as a scenario file for `garcia-twin run` (its variant and noise seed); run nothing.
     #[arg(long, value_name = "I")]
     pub show_run: Option<u64>,
@@ -172,8 +183,21 @@ fn cmd_run(a: &SweepRunArgs) -> anyhow::Result<ExitCode> {
     };
     flags().positive("--progress-every", a.progress_every)?;
     let pool = worker_pool(Some(threads))?;
-    // The whole sweep is validated here, before anything runs or is written.
-    let plan = pool.install(|| Plan::expand(Spec::load(file)?))?;
+    // The whole sweep is validated here, before anything runs or is written
+    // (a dry run of a large sweep, and --show-run, check its probes only).
+    let spec = Spec::load(file)?;
+    let check = if a.show_run.is_some()
+        || (a.dry_run && Size::of(&spec).variants > DRY_RUN_CHECKS_EVERY as u128)
+    {
+        Check::Probes
+    } else {
+        Check::Every
+    };
+    let limits = Limits {
+        max_runs: a.max_runs,
+        check,
+    };
+    let plan = pool.install(|| Plan::expand_with(spec, limits))?;
     for w in plan.warnings() {
         errln!("warning: {w}");
     }
@@ -202,11 +226,12 @@ fn cmd_run(a: &SweepRunArgs) -> anyhow::Result<ExitCode> {
     let out = a.out.clone().unwrap_or_else(|| default_out(&plan));
     let shard_runs = shard.len(total);
     outln!(
-        "sweep {}: {} variant(s) × {} model(s) × {} seed(s) = {total} runs{}; {threads} thread(s)",
+        "sweep {}: {} variant(s) × {} model(s) × {} seed(s) = {} runs{}; {threads} thread(s)",
         plan.spec.name,
-        plan.variant_count(),
+        count_str(plan.variant_count() as u128),
         plan.spec.models.len(),
         plan.spec.seeds,
+        count_str(total as u128),
         if shard.is_whole() {
             String::new()
         } else {
@@ -214,6 +239,14 @@ fn cmd_run(a: &SweepRunArgs) -> anyhow::Result<ExitCode> {
         },
     );
     if a.dry_run {
+        match plan.checked() {
+            (n, true) => outln!("checked: all {} variant(s)", count_str(n as u128)),
+            (n, false) => outln!(
+                "checked: {n} of {} variants (the first, every listed value of each axis, the ends of \
+                 each linspace, logspace and range); the sweep checks every variant before its first run",
+                count_str(plan.variant_count() as u128)
+            ),
+        }
         outln!(
             "valid; columns: {}",
             sweep::results::Schema::for_plan(&plan).names().join(", ")
@@ -287,6 +320,10 @@ fn cmd_run(a: &SweepRunArgs) -> anyhow::Result<ExitCode> {
         Ok(ExitCode::from(crate::interrupt::EXIT_INTERRUPTED))
     }
 }
+
+/// A dry run of up to this many variants checks every one of them (about a
+/// second); a larger one checks the probes ([`Plan::probes`]).
+const DRY_RUN_CHECKS_EVERY: usize = 10_000;
 
 /// The peak resident set of this process [KiB] (Linux: VmHWM).
 pub fn peak_rss_kib() -> Option<u64> {

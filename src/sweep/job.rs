@@ -77,20 +77,54 @@ pub struct JobOutcome {
     pub rows: u64,
 }
 
-/// The runs of this shard already in `existing`, as a bit set over run indices.
-struct Present(Vec<u64>);
+/// The runs of this shard already in `existing`, as sorted, disjoint
+/// half-open ranges of the shard's own run numbers (run `index + k × count`
+/// is number `k`). A results file holds its rows in index order, batch after
+/// batch, so an interrupted sweep leaves a few ranges however many runs it has:
+/// the memory grows with the interruptions, not with the runs.
+struct Present {
+    shard: Shard,
+    ranges: Vec<std::ops::Range<u64>>,
+}
 
 impl Present {
-    fn new(total: u64) -> Self {
-        Self(vec![0; total.div_ceil(64) as usize])
+    fn new(shard: Shard) -> Self {
+        Self {
+            shard,
+            ranges: Vec::new(),
+        }
     }
-    fn insert(&mut self, r: u64) {
-        self.0[(r / 64) as usize] |= 1 << (r % 64);
+
+    /// The shard's number of run `r` (which the shard owns).
+    fn local(&self, r: u64) -> u64 {
+        r / self.shard.count as u64
     }
+
+    /// Add run `r`; false if it was there already.
+    fn insert(&mut self, r: u64) -> bool {
+        let k = self.local(r);
+        // The first range that ends at or after k.
+        let i = self.ranges.partition_point(|g| g.end < k);
+        match self.ranges.get(i).cloned() {
+            Some(g) if g.contains(&k) => return false,
+            Some(g) if g.end == k => {
+                self.ranges[i].end = k + 1;
+                // Now touching the next range: join them.
+                if self.ranges.get(i + 1).is_some_and(|n| n.start == k + 1) {
+                    let n = self.ranges.remove(i + 1);
+                    self.ranges[i].end = n.end;
+                }
+            }
+            Some(g) if g.start == k + 1 => self.ranges[i].start = k,
+            _ => self.ranges.insert(i, k..k + 1),
+        }
+        true
+    }
+
     fn contains(&self, r: u64) -> bool {
-        self.0
-            .get((r / 64) as usize)
-            .is_some_and(|w| w >> (r % 64) & 1 == 1)
+        let k = self.local(r);
+        let i = self.ranges.partition_point(|g| g.end <= k);
+        self.ranges.get(i).is_some_and(|g| g.contains(&k))
     }
 }
 
@@ -189,7 +223,7 @@ pub fn run_to_dir(plan: &Plan, o: &JobOptions<'_>) -> anyhow::Result<JobOutcome>
     } else {
         None
     };
-    let mut present = Present::new(total);
+    let mut present = Present::new(o.shard);
     let mut resumed = 0;
     if let Some(p) = &existing {
         for rec in open_existing(p, plan, o.shard, &schema)? {
@@ -201,11 +235,13 @@ pub fn run_to_dir(plan: &Plan, o: &JobOptions<'_>) -> anyhow::Result<JobOutcome>
                     o.shard
                 );
             }
-            present.insert(r);
+            if !present.insert(r) {
+                bail!("{}: run {r} appears twice", p.display());
+            }
             resumed += 1;
         }
     }
-    let todo = o.shard.runs(total).filter(|&r| !present.contains(r));
+    let todo = o.shard.runs(total).filter(move |&r| !present.contains(r));
     let to_run = shard_runs - resumed;
     if let Some(f) = o.on_start {
         f(resumed, to_run);
@@ -323,4 +359,30 @@ pub fn run_to_dir(plan: &Plan, o: &JobOptions<'_>) -> anyhow::Result<JobOutcome>
         stats,
         rows,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn present_runs_are_ranges_in_any_order() {
+        let shard = Shard::new(1, 3).unwrap();
+        let runs: Vec<u64> = shard.runs(300).collect();
+        let mut p = Present::new(shard);
+        // In order, then out of order, with gaps: the oracle is a set.
+        let mut order: Vec<u64> = runs[..40].to_vec();
+        order.extend(runs[60..70].iter().rev());
+        order.extend([runs[50], runs[45], runs[49], runs[46], runs[47], runs[48]]);
+        let mut oracle = std::collections::BTreeSet::new();
+        for &r in &order {
+            assert_eq!(p.insert(r), oracle.insert(r), "run {r}");
+        }
+        assert!(!p.insert(runs[3]), "a duplicate");
+        for &r in &runs {
+            assert_eq!(p.contains(r), oracle.contains(&r), "run {r}");
+        }
+        // 0..40, 45..51, 60..70: three ranges for 56 runs.
+        assert_eq!(p.ranges.len(), 3, "{:?}", p.ranges);
+    }
 }

@@ -9,8 +9,10 @@
 //! 3. [`plan`]: the expansion. A [`Plan`] is the list of *variants* (design
 //!    points), each a scenario document with its axis values written at their
 //!    dot paths and checked by the same [`Scenario`](crate::scenario::Scenario)
-//!    checks as a file, times the models, times the noise seeds. Every variant
-//!    is validated before anything runs. Run `i` is
+//!    checks as a file, times the models, times the noise seeds. Its size is
+//!    computed first and refused past [`Limits::max_runs`] (10⁶ by default);
+//!    variants are computed from their index, never stored. Every variant is
+//!    validated before anything runs. Run `i` is
 //!    `((variant × models) + model) × seeds + seed`.
 //! 4. [`run`]: runs any subset of a plan's run indices on the current rayon
 //!    pool and hands one [`Row`] per finished run to a sink, in index order,
@@ -53,7 +55,7 @@ use std::path::{Path, PathBuf};
 
 pub use job::{JobOptions, JobOutcome, run_to_dir};
 pub use merge::merge;
-pub use plan::{Plan, RunId, Variant};
+pub use plan::{Check, Limits, Plan, Probe, RunId, Size, Variant};
 pub use run::{Record, Row, RunSettings, RunStats, Status, run, run_one};
 pub use shard::Shard;
 pub use spec::{Axis, Design, Spec, Values};

@@ -1,14 +1,20 @@
 //! The expansion of a sweep: variants (design points) as scenario documents,
 //! times models, times noise seeds, every variant validated before any run.
+//!
+//! A plan never holds its variants: variant `v`'s values are computed from
+//! `v` (grid position, or the design's generator at draw `v`), so a plan of
+//! 10⁶ runs takes the memory of one of 10³. Its size is computed first, from
+//! the axes' lengths, and a plan larger than [`Limits::max_runs`] is refused
+//! before anything is computed.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
-use super::design::{self, Range};
-use super::spec::{Axis, Design, KeyPart, Spec, Values, parse_key};
+use super::design::{self, LatinHypercube, Range};
+use super::spec::{Axis, Design, KeyPart, Spec, Values, count_str, parse_key};
 use super::{SweepError, nearest, parse_unknown};
 use crate::error::{ConfigError, ConfigWarning};
 use crate::scenario::Scenario;
@@ -27,14 +33,23 @@ struct Base {
 
 #[derive(Debug, Clone)]
 enum Points {
-    /// Values per axis, the axes of each group, the length of each group.
+    /// A grid: the axes of each group, each group's length and stride, the
+    /// group of each axis.
     Grid {
-        values: Vec<Vec<toml::Value>>,
         groups: Vec<Vec<usize>>,
         lens: Vec<usize>,
+        strides: Vec<usize>,
+        group_of: Vec<usize>,
         count: usize,
     },
-    /// One row of values per variant.
+    /// `samples` points uniform in `ranges`.
+    Random {
+        ranges: Vec<Range>,
+        samples: usize,
+        seed: u64,
+    },
+    LatinHypercube(LatinHypercube),
+    /// One row of values per variant, given explicitly ([`Plan::from_points`]).
     List(Vec<Vec<toml::Value>>),
 }
 
@@ -55,6 +70,83 @@ pub struct RunId {
     pub seed_offset: u32,
 }
 
+/// How large a plan may be, and how much of it is checked before it is returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// The most runs (variants × models × seeds) a plan may have: a larger
+    /// sweep is refused, naming its size, before anything is expanded
+    /// (`garcia-twin sweep --max-runs N`).
+    pub max_runs: u64,
+    /// Which variants go through the scenario checks.
+    pub check: Check,
+}
+
+impl Limits {
+    /// The default of [`Limits::max_runs`]: 10⁶ runs, about a day of twin
+    /// runs on a 64-core node, a results file of a few hundred MB.
+    pub const DEFAULT_MAX_RUNS: u64 = 1_000_000;
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_runs: Self::DEFAULT_MAX_RUNS,
+            check: Check::Every,
+        }
+    }
+}
+
+/// Which variants [`Plan::expand_with`] validates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Check {
+    /// Every variant (what a sweep does before its first run).
+    Every,
+    /// The probes only ([`Plan::probes`]): the first variant, every listed
+    /// value of each axis and the ends of each `linspace`, `logspace` and
+    /// `range`, the other axes at the first variant's values. A dry run of a
+    /// large sweep.
+    Probes,
+}
+
+/// The size of a sweep, computed from its axes without expanding them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Size {
+    pub variants: u128,
+    pub runs: u128,
+}
+
+impl Size {
+    /// variants × models × seeds, saturating (9 axes of 10¹⁸ values have a size, too).
+    pub fn of(spec: &Spec) -> Self {
+        let variants = match &spec.design {
+            Design::Grid => spec
+                .zip_groups()
+                .iter()
+                .map(|g| spec.axes[g.1[0]].len() as u128)
+                .fold(1u128, u128::saturating_mul),
+            Design::Random { samples, .. } | Design::LatinHypercube { samples, .. } => {
+                *samples as u128
+            }
+        };
+        let runs = variants
+            .saturating_mul(spec.models.len() as u128)
+            .saturating_mul(spec.seeds as u128);
+        Self { variants, runs }
+    }
+}
+
+/// A point that [`Plan::validate`] checks: a variant, or (random designs) the
+/// first variant with one axis at an end of its range.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Probe {
+    Variant(usize),
+    Edge {
+        axis: usize,
+        values: Vec<toml::Value>,
+        end: &'static str,
+    },
+}
+
 /// An expanded, validated sweep.
 #[derive(Debug, Clone)]
 pub struct Plan {
@@ -63,67 +155,98 @@ pub struct Plan {
     points: Points,
     scenario_axis: Option<usize>,
     parsed_keys: Vec<Vec<KeyPart>>,
-    /// Variants whose sensor has no noise, and the first of them: their
-    /// noise seeds all give the same run.
+    /// What [`Plan::validate`] checked: every variant, or these probes.
+    checked: Option<Vec<Probe>>,
+    /// Checked points whose sensor has no noise, and the first of them (its
+    /// ordinal among the checked): their noise seeds all give the same run.
     noiseless: (usize, Option<usize>),
-    /// Plausibility warnings of the variants ([`Scenario::warnings`]) by key.
+    /// Plausibility warnings of the checked points ([`Scenario::warnings`]) by key.
     implausible: BTreeMap<String, Implausible>,
 }
 
-/// One key's plausibility warning over the variants.
+/// One key's plausibility warning over the checked points.
 #[derive(Debug, Clone)]
 struct Implausible {
-    /// How many variants have it.
+    /// How many checked points have it.
     variants: usize,
-    /// The first of them (lowest index), and its reason.
+    /// The first of them (lowest ordinal), and its reason.
     first: usize,
     reason: String,
 }
 
 impl Plan {
-    /// Expand `spec` into its variants and validate every one of them.
+    /// Expand `spec` into its variants and validate every one of them, with
+    /// the default [`Limits`] (at most 10⁶ runs).
     pub fn expand(spec: Spec) -> Result<Self, SweepError> {
+        Self::expand_with(spec, Limits::default())
+    }
+
+    /// Expand `spec`, refusing more than `limits.max_runs` runs, and validate
+    /// the variants `limits.check` names.
+    pub fn expand_with(spec: Spec, limits: Limits) -> Result<Self, SweepError> {
         spec.check()?;
+        let size = Size::of(&spec);
+        if size.runs > limits.max_runs as u128 {
+            return Err(SweepError::new(
+                &spec.source,
+                format!(
+                    "the sweep has {} runs ({} variant(s) × {} model(s) × {} seed(s)), more than the limit of {} runs; \
+                     `--max-runs N` raises the limit (`Limits::max_runs` in the library), or make the sweep smaller",
+                    count_str(size.runs),
+                    count_str(size.variants),
+                    spec.models.len(),
+                    count_str(spec.seeds as u128),
+                    count_str(limits.max_runs as u128)
+                ),
+            ));
+        }
+        // Below max_runs ≤ u64::MAX: the counts fit a usize (64-bit targets).
+        let variants = usize::try_from(size.variants).map_err(|_| {
+            SweepError::new(
+                &spec.source,
+                format!(
+                    "the sweep has {} variants, more than this machine can count",
+                    count_str(size.variants)
+                ),
+            )
+        })?;
+        let ranges = || -> Vec<Range> {
+            spec.axes
+                .iter()
+                .map(|a| match a.values {
+                    Values::Range { lo, hi, log } => Range { lo, hi, log },
+                    _ => unreachable!("checked: random designs take ranges"),
+                })
+                .collect()
+        };
         let points = match &spec.design {
             Design::Grid => {
-                let values: Vec<Vec<toml::Value>> =
-                    spec.axes.iter().map(Axis::grid_values).collect();
                 let groups: Vec<Vec<usize>> = spec.zip_groups().into_iter().map(|g| g.1).collect();
-                let lens: Vec<usize> = groups.iter().map(|g| values[g[0]].len()).collect();
-                let count = design::grid_size(&lens)
-                    .filter(|&n| n <= u32::MAX as usize)
-                    .ok_or_else(|| {
-                        SweepError::new(&spec.source, "the grid has more than 2³² points")
-                    })?;
+                let lens: Vec<usize> = groups.iter().map(|g| spec.axes[g[0]].len()).collect();
+                let mut group_of = vec![0; spec.axes.len()];
+                for (g, members) in groups.iter().enumerate() {
+                    for &a in members {
+                        group_of[a] = g;
+                    }
+                }
                 Points::Grid {
-                    values,
+                    strides: design::grid_strides(&lens),
                     groups,
                     lens,
-                    count,
+                    group_of,
+                    count: variants,
                 }
             }
-            Design::Random { samples, seed } | Design::LatinHypercube { samples, seed } => {
-                let ranges: Vec<Range> = spec
-                    .axes
-                    .iter()
-                    .map(|a| match a.values {
-                        Values::Range { lo, hi, log } => Range { lo, hi, log },
-                        _ => unreachable!("checked: random designs take ranges"),
-                    })
-                    .collect();
-                let pts = if matches!(spec.design, Design::Random { .. }) {
-                    design::random(&ranges, *samples, *seed)
-                } else {
-                    design::latin_hypercube(&ranges, *samples, *seed)
-                };
-                Points::List(
-                    pts.into_iter()
-                        .map(|p| p.into_iter().map(toml::Value::Float).collect())
-                        .collect(),
-                )
+            Design::Random { samples, seed } => Points::Random {
+                ranges: ranges(),
+                samples: *samples,
+                seed: *seed,
+            },
+            Design::LatinHypercube { samples, seed } => {
+                Points::LatinHypercube(LatinHypercube::new(&ranges(), *samples, *seed))
             }
         };
-        Self::build(spec, points)
+        Self::build(spec, points, limits.check)
     }
 
     /// A plan over explicit variants: `points[v][a]` is the value of axis `a`
@@ -146,10 +269,10 @@ impl Plan {
                 ),
             ));
         }
-        Self::build(spec, Points::List(points))
+        Self::build(spec, Points::List(points), Check::Every)
     }
 
-    fn build(spec: Spec, points: Points) -> Result<Self, SweepError> {
+    fn build(spec: Spec, points: Points, check: Check) -> Result<Self, SweepError> {
         let parsed_keys = spec
             .axes
             .iter()
@@ -163,16 +286,23 @@ impl Plan {
             scenario_axis,
             parsed_keys,
             spec,
+            checked: None,
             noiseless: (0, None),
             implausible: BTreeMap::new(),
         };
-        // The documents every variant starts from.
+        // The documents every variant starts from: the distinct values of the
+        // scenario axis (a list in the file, or the explicit points).
         let labels: Vec<String> = match scenario_axis {
             None => vec![String::new()],
             Some(a) => {
+                let all: Vec<toml::Value> = match (&plan.points, &plan.spec.axes[a].values) {
+                    (Points::List(p), _) => p.iter().map(|row| row[a].clone()).collect(),
+                    (_, Values::List(v)) => v.clone(),
+                    _ => Vec::new(),
+                };
                 let mut seen: Vec<String> = Vec::new();
-                for v in 0..plan.variant_count() {
-                    let label = plan.value(v, a).as_str().unwrap_or_default().to_string();
+                for v in all {
+                    let label = v.as_str().unwrap_or_default().to_string();
                     if !seen.contains(&label) {
                         seen.push(label);
                     }
@@ -192,38 +322,129 @@ impl Plan {
                 })?;
             plan.bases.push(base);
         }
+        if check == Check::Probes {
+            plan.checked = Some(plan.probes());
+        }
         plan.validate()?;
         Ok(plan)
     }
 
-    /// Every variant through the scenario checks; the first failure (lowest
-    /// index) is reported. Records how many variants have a noiseless sensor
-    /// and the first of them, and the variants' plausibility warnings by key.
+    /// The points a dry run checks: the first variant; every listed value of
+    /// each axis (or zip group) and the two ends of each `linspace` and
+    /// `logspace`, the other groups at their first value; and for a random
+    /// design, the first variant with each axis at each end of its range.
+    /// Bounded by the length of the sweep file, whatever the sweep's size.
+    pub fn probes(&self) -> Vec<Probe> {
+        match &self.points {
+            Points::Grid {
+                groups,
+                lens,
+                strides,
+                ..
+            } => {
+                let mut set = BTreeSet::from([0usize]);
+                for ((members, &len), &stride) in groups.iter().zip(lens).zip(strides) {
+                    let listed = members
+                        .iter()
+                        .any(|&a| matches!(self.spec.axes[a].values, Values::List(_)));
+                    if listed {
+                        set.extend((0..len).map(|k| k * stride));
+                    } else {
+                        set.extend([0, (len - 1) * stride]);
+                    }
+                }
+                set.into_iter().map(Probe::Variant).collect()
+            }
+            Points::Random { ranges, .. }
+            | Points::LatinHypercube(LatinHypercube { ranges, .. }) => {
+                let first = self.variant(0).values;
+                let mut out = vec![Probe::Variant(0)];
+                for (a, r) in ranges.iter().enumerate() {
+                    // The ends a draw can reach: lo, and the number below hi.
+                    for (end, x) in [("low", r.lo), ("high", r.hi.next_down())] {
+                        let mut values = first.clone();
+                        values[a] = toml::Value::Float(x);
+                        out.push(Probe::Edge {
+                            axis: a,
+                            values,
+                            end,
+                        });
+                    }
+                }
+                out
+            }
+            Points::List(p) => (0..p.len()).map(Probe::Variant).collect(),
+        }
+    }
+
+    /// How many points [`Plan::validate`] checked, and whether they are all the variants.
+    pub fn checked(&self) -> (usize, bool) {
+        match &self.checked {
+            None => (self.variant_count(), true),
+            Some(p) => (p.len(), false),
+        }
+    }
+
+    fn probe(&self, i: usize) -> Probe {
+        match &self.checked {
+            None => Probe::Variant(i),
+            Some(p) => p[i].clone(),
+        }
+    }
+
+    /// `variant 3 (k1 = 2)`, or `variant 0 with k1 at the high end of its range (k1 = 2.9…)`.
+    fn describe_probe(&self, p: &Probe) -> String {
+        match p {
+            Probe::Variant(v) => self.describe(*v),
+            Probe::Edge { axis, values, end } => {
+                let key = &self.spec.axes[*axis].key;
+                format!(
+                    "variant 0 with `{key}` at the {end} end of its range ({})",
+                    self.describe_values(values)
+                )
+            }
+        }
+    }
+
+    fn probe_scenario(&self, p: &Probe) -> Result<Scenario, SweepError> {
+        match p {
+            Probe::Variant(v) => self.scenario(*v),
+            Probe::Edge { values, .. } => {
+                let desc = self.describe_probe(p);
+                let (path, doc) = self.document_of(values, &desc)?;
+                self.validated(&path, &doc, &desc)
+            }
+        }
+    }
+
+    /// The checked points through the scenario checks; the first failure
+    /// (lowest ordinal) is reported. Records how many have a noiseless sensor
+    /// and the first of them, and their plausibility warnings by key.
     fn validate(&mut self) -> Result<(), SweepError> {
         use std::sync::Mutex;
         let count = AtomicUsize::new(0);
         let first = AtomicUsize::new(usize::MAX);
-        // The lowest index wins, whatever order the threads see them in.
+        // The lowest ordinal wins, whatever order the threads see them in.
         let warned: Mutex<BTreeMap<String, Implausible>> = Mutex::new(BTreeMap::new());
-        let failed = (0..self.variant_count())
+        let failed = (0..self.checked().0)
             .into_par_iter()
-            .map(|v| {
-                self.scenario(v).map(|sc| {
+            .map(|i| {
+                self.probe_scenario(&self.probe(i)).map(|sc| {
                     if !sc.sensor.is_noisy() {
                         count.fetch_add(1, Ordering::Relaxed);
-                        first.fetch_min(v, Ordering::Relaxed);
+                        first.fetch_min(i, Ordering::Relaxed);
                     }
                     if !sc.warnings().is_empty() {
                         let mut w = warned.lock().expect("no panics while held");
                         for cw in sc.warnings() {
                             let e = w.entry(cw.key.clone()).or_insert_with(|| Implausible {
                                 variants: 0,
-                                first: v,
+                                first: i,
                                 reason: cw.reason.clone(),
                             });
                             e.variants += 1;
-                            if v < e.first {
-                                (e.first, e.reason) = (v, cw.reason.clone());
+                            if i < e.first {
+                                (e.first, e.reason) = (i, cw.reason.clone());
                             }
                         }
                     }
@@ -241,6 +462,17 @@ impl Plan {
         }
     }
 
+    /// "the 3 variants", or "the 12 variants checked (of 1e9)".
+    fn checked_words(&self) -> String {
+        match self.checked() {
+            (n, true) => format!("the {n} variants"),
+            (n, false) => format!(
+                "the {n} variants checked (of {})",
+                count_str(self.variant_count() as u128)
+            ),
+        }
+    }
+
     /// What is valid but probably not what was meant: values implausible for
     /// a small robot ([`Scenario::warnings`]), once per key with how many
     /// variants have them; and `seeds = N > 1` over
@@ -250,6 +482,7 @@ impl Plan {
     /// `garcia-twin sweep`; the sweep goes on.
     pub fn warnings(&self) -> Vec<ConfigWarning> {
         // Each implausible key once, however many variants share it.
+        let of = self.checked_words();
         let mut out: Vec<ConfigWarning> = self
             .implausible
             .iter()
@@ -257,11 +490,10 @@ impl Plan {
                 file: self.spec.source.clone(),
                 key: key.clone(),
                 reason: format!(
-                    "{} ({} of the {} variants; the first: {})",
+                    "{} ({} of {of}; the first: {})",
                     w.reason,
                     w.variants,
-                    self.variant_count(),
-                    self.describe(w.first)
+                    self.describe_probe(&self.probe(w.first))
                 ),
             })
             .collect();
@@ -274,19 +506,23 @@ impl Plan {
             Some(b) => format!("the base scenario {}", b.display()),
             None => "the scenario files".to_string(),
         };
-        let reason = if noiseless == self.variant_count() {
+        let reason = if noiseless == self.checked().0 {
+            let none = if self.checked().1 {
+                "no variant has".to_string()
+            } else {
+                format!("none of {of} has")
+            };
             format!(
-                "{seeds} noise seeds, but no variant has sensor noise ({what} and the axes \
+                "{seeds} noise seeds, but {none} sensor noise ({what} and the axes \
                  leave `sensor.noise_xy` and `sensor.noise_psi` at 0), so the {seeds} seeds of a \
                  variant are {seeds} identical runs; give the sensor noise (in the scenario or \
                  with a `sensor.noise_xy` axis) or drop `seeds`"
             )
         } else {
             format!(
-                "{seeds} noise seeds, but {noiseless} of the {} variants have no sensor noise \
+                "{seeds} noise seeds, but {noiseless} of {of} have no sensor noise \
                  (the first: {}), so their {seeds} seeds are {seeds} identical runs",
-                self.variant_count(),
-                self.describe(first.expect("counted"))
+                self.describe_probe(&self.probe(first.expect("counted")))
             )
         };
         out.push(ConfigWarning {
@@ -300,6 +536,8 @@ impl Plan {
     pub fn variant_count(&self) -> usize {
         match &self.points {
             Points::Grid { count, .. } => *count,
+            Points::Random { samples, .. } => *samples,
+            Points::LatinHypercube(l) => l.samples,
             Points::List(p) => p.len(),
         }
     }
@@ -326,30 +564,35 @@ impl Plan {
         }
     }
 
-    fn value(&self, v: usize, axis: usize) -> &toml::Value {
+    /// The value of axis `axis` in variant `v`, computed from `v`.
+    fn value(&self, v: usize, axis: usize) -> toml::Value {
         match &self.points {
             Points::Grid {
-                values,
-                groups,
                 lens,
+                strides,
+                group_of,
                 ..
             } => {
-                let pos = design::grid_point(lens, v);
-                let g = groups
-                    .iter()
-                    .position(|g| g.contains(&axis))
-                    .expect("grouped");
-                &values[axis][pos[g]]
+                let g = group_of[axis];
+                self.spec.axes[axis].grid_value((v / strides[g]) % lens[g])
             }
-            Points::List(p) => &p[v][axis],
+            Points::Random { ranges, seed, .. } => {
+                toml::Value::Float(design::random_at(ranges, *seed, v, axis))
+            }
+            Points::LatinHypercube(l) => toml::Value::Float(l.at(v, axis)),
+            Points::List(p) => p[v][axis].clone(),
         }
     }
 
-    /// Every value axis `a` takes over the variants (a grid axis: its list).
-    pub fn axis_values(&self, a: usize) -> Vec<toml::Value> {
-        match &self.points {
-            Points::Grid { values, .. } => values[a].clone(),
-            Points::List(p) => p.iter().map(|row| row[a].clone()).collect(),
+    /// Values that decide the type of axis `a`'s results column: a listed
+    /// axis's values (or the explicit points'); a computed axis (`linspace`,
+    /// `logspace`, `range`) takes numbers only, and its first value stands
+    /// for all of them.
+    pub fn axis_type_values(&self, a: usize) -> Vec<toml::Value> {
+        match (&self.points, &self.spec.axes[a].values) {
+            (Points::List(p), _) => p.iter().map(|row| row[a].clone()).collect(),
+            (_, Values::List(v)) => v.clone(),
+            _ => vec![self.value(0, a)],
         }
     }
 
@@ -358,32 +601,40 @@ impl Plan {
         Variant {
             index: v,
             values: (0..self.spec.axes.len())
-                .map(|a| self.value(v, a).clone())
+                .map(|a| self.value(v, a))
                 .collect(),
         }
     }
 
     /// `variant 3 (physics.friction = 0.4, sensor.latency = 0.02)`.
     pub fn describe(&self, v: usize) -> String {
+        if self.spec.axes.is_empty() {
+            format!("variant {v}")
+        } else {
+            format!(
+                "variant {v} ({})",
+                self.describe_values(&self.variant(v).values)
+            )
+        }
+    }
+
+    /// `physics.friction = 0.4, sensor.latency = 0.02`.
+    fn describe_values(&self, values: &[toml::Value]) -> String {
         let vals: Vec<String> = self
             .spec
             .axes
             .iter()
-            .enumerate()
-            .map(|(a, ax)| format!("{} = {}", ax.key, self.value(v, a)))
+            .zip(values)
+            .map(|(ax, x)| format!("{} = {x}", ax.key))
             .collect();
-        if vals.is_empty() {
-            format!("variant {v}")
-        } else {
-            format!("variant {v} ({})", vals.join(", "))
-        }
+        vals.join(", ")
     }
 
-    fn base_of(&self, v: usize) -> &Base {
+    fn base_of(&self, values: &[toml::Value]) -> &Base {
         match self.scenario_axis {
             None => &self.bases[0],
             Some(a) => {
-                let label = self.value(v, a).as_str().unwrap_or_default();
+                let label = values[a].as_str().unwrap_or_default();
                 self.bases
                     .iter()
                     .find(|b| b.label == label)
@@ -392,31 +643,59 @@ impl Plan {
         }
     }
 
-    /// The scenario document of variant `v`, and the file its relative paths
-    /// are anchored to.
-    pub fn document(&self, v: usize) -> Result<(PathBuf, toml::Table), SweepError> {
-        let base = self.base_of(v);
+    /// The scenario document of the axis values `values` (described by
+    /// `desc` in errors), and the file its relative paths are anchored to.
+    fn document_of(
+        &self,
+        values: &[toml::Value],
+        desc: &str,
+    ) -> Result<(PathBuf, toml::Table), SweepError> {
+        let base = self.base_of(values);
         let mut doc = base.doc.clone();
         for (a, axis) in self.spec.axes.iter().enumerate() {
             if Some(a) == self.scenario_axis {
                 continue;
             }
-            set_path(&mut doc, &self.parsed_keys[a], self.value(v, a).clone()).map_err(|r| {
+            set_path(&mut doc, &self.parsed_keys[a], values[a].clone()).map_err(|r| {
                 let mut e = SweepError::new(&self.spec.source, r).axis(&axis.key);
-                e.variant = Some(self.describe(v));
+                e.variant = Some(desc.to_string());
                 e
             })?;
         }
         Ok((base.path.clone(), doc))
     }
 
+    /// A scenario document through the scenario checks.
+    fn validated(
+        &self,
+        path: &Path,
+        doc: &toml::Table,
+        desc: &str,
+    ) -> Result<Scenario, SweepError> {
+        let text = toml::to_string(doc).map_err(|e| {
+            SweepError::new(&self.spec.source, format!("cannot write the variant: {e}"))
+        })?;
+        Scenario::from_toml(path, &text).map_err(|e| self.variant_error(desc, e))
+    }
+
+    /// The scenario document of variant `v`, and the file its relative paths
+    /// are anchored to.
+    pub fn document(&self, v: usize) -> Result<(PathBuf, toml::Table), SweepError> {
+        self.document_of(&self.variant(v).values, &self.describe(v))
+    }
+
     /// The validated scenario of variant `v`.
     pub fn scenario(&self, v: usize) -> Result<Scenario, SweepError> {
-        let (path, doc) = self.document(v)?;
+        let values = self.variant(v).values;
+        // The description only when an error needs it (this runs once per run).
+        let (path, doc) = self.document_of(&values, "").map_err(|e| SweepError {
+            variant: Some(self.describe(v)),
+            ..e
+        })?;
         let text = toml::to_string(&doc).map_err(|e| {
             SweepError::new(&self.spec.source, format!("cannot write the variant: {e}"))
         })?;
-        Scenario::from_toml(&path, &text).map_err(|e| self.variant_error(v, e))
+        Scenario::from_toml(&path, &text).map_err(|e| self.variant_error(&self.describe(v), e))
     }
 
     /// Variant `v` as a scenario file that `garcia-twin run` reads from
@@ -446,8 +725,8 @@ impl Plan {
         })
     }
 
-    /// A scenario error of variant `v`, blamed on the axis it concerns.
-    fn variant_error(&self, v: usize, e: ConfigError) -> SweepError {
+    /// A scenario error of a variant (described by `desc`), blamed on the axis it concerns.
+    fn variant_error(&self, desc: &str, e: ConfigError) -> SweepError {
         let axis = self.spec.axes.iter().find(|a| {
             a.key == e.key
                 || a.key.starts_with(&format!("{}.", e.key))
@@ -488,7 +767,7 @@ impl Plan {
         SweepError {
             file: self.spec.source.clone(),
             axis: axis.map(|a| a.key.clone()),
-            variant: Some(self.describe(v)),
+            variant: Some(desc.to_string()),
             reason: e.to_string(),
             suggestions: Vec::new(),
         }
@@ -506,12 +785,19 @@ impl Plan {
         }
         let mut h = Fnv64::default();
         h.write(spec.to_string().as_bytes());
-        if let Points::List(p) = &self.points {
-            h.write(
-                toml::Value::Array(p.iter().cloned().map(toml::Value::Array).collect())
-                    .to_string()
-                    .as_bytes(),
-            );
+        match &self.points {
+            // Explicit points are not in the spec.
+            Points::List(p) => {
+                for row in p {
+                    h.write(toml::Value::Array(row.clone()).to_string().as_bytes());
+                }
+            }
+            // The spec fixes the points; the algorithm that draws them, too.
+            Points::Random { .. } => h.write(b"random: ChaCha8 draw v * axes + a"),
+            Points::LatinHypercube(_) => {
+                h.write(b"latin_hypercube: Feistel strata, ChaCha8 offsets")
+            }
+            Points::Grid { .. } => {}
         }
         for b in &self.bases {
             h.write(b.label.as_bytes());
@@ -543,19 +829,24 @@ impl Fnv64 {
 }
 
 fn load_base(sweep: &Path, label: &str, path: &Path) -> Result<Base, SweepError> {
+    // A `scenario` axis's error names the axis (the caller adds it).
     let what = if label.is_empty() {
-        "base scenario"
+        "`base`: the base scenario"
     } else {
-        "scenario"
+        "the scenario"
     };
     let text = std::fs::read_to_string(path).map_err(|e| {
         SweepError::new(
             sweep,
-            format!("cannot read the {what} {}: {e}", path.display()),
+            format!("{what} {} cannot be read: {e}", path.display()),
         )
     })?;
-    let doc: toml::Table = crate::error::parse_toml(path, &text)
-        .map_err(|e| SweepError::new(sweep, format!("the {what} is not valid TOML: {e}")))?;
+    let doc: toml::Table = crate::error::parse_toml(path, &text).map_err(|e| {
+        SweepError::new(
+            sweep,
+            format!("{what} {} is not valid TOML: {e}", path.display()),
+        )
+    })?;
     let mut fingerprint = text;
     if let Some(asset) = doc
         .get("robot")

@@ -148,7 +148,7 @@ impl Schema {
     pub fn for_plan(plan: &Plan) -> Self {
         let mut columns = vec![("run".to_string(), ColumnType::UInt64)];
         for (a, key) in plan.axis_keys().into_iter().enumerate() {
-            columns.push((key.to_string(), axis_type(&plan.axis_values(a))));
+            columns.push((key.to_string(), axis_type(&plan.axis_type_values(a))));
         }
         let axes = columns.len() - 1;
         columns.extend([

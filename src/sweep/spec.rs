@@ -10,45 +10,162 @@ use super::SweepError;
 use crate::metrics::DEFAULT_SETTLE_TOL;
 use crate::sim::Model;
 
-/// The file as written.
+/// The file as written. Every value is kept as TOML and converted below
+/// with messages in plain words ("`seeds` must be a whole number ≥ 1, got
+/// -1"); serde's own would name Rust types (u32, struct, …).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct File {
-    name: Option<String>,
-    #[serde(default)]
-    description: String,
-    base: Option<PathBuf>,
-    models: Option<Vec<String>>,
-    #[serde(default)]
-    design: DesignKind,
-    samples: Option<usize>,
-    seed: Option<u64>,
-    seeds: Option<u32>,
-    settle_tol: Option<f64>,
-    #[serde(default, rename = "axis")]
-    axes: Vec<AxisFile>,
+    name: Option<toml::Value>,
+    description: Option<toml::Value>,
+    base: Option<toml::Value>,
+    models: Option<toml::Value>,
+    design: Option<toml::Value>,
+    samples: Option<toml::Value>,
+    seed: Option<toml::Value>,
+    seeds: Option<toml::Value>,
+    settle_tol: Option<toml::Value>,
+    axis: Option<toml::Value>,
 }
 
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
+/// The keys of an `[[axis]]` table.
+const AXIS_KEYS: &[&str] = &[
+    "key", "values", "linspace", "logspace", "range", "log", "zip",
+];
+
+/// The designs, as the file names them.
+const DESIGNS: &[&str] = &["grid", "random", "latin_hypercube"];
+
+/// A number as a message prints it: past 1e6 (or below 1e-4) in `{:e}`.
+pub(crate) fn num(x: f64) -> String {
+    let a = x.abs();
+    if x.is_nan() {
+        // As TOML writes them.
+        "nan".into()
+    } else if a.is_finite() && (a >= 1e6 || (a > 0.0 && a < 1e-4)) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// A count as a message prints it: past 1e6 in `{:e}`.
+pub(crate) fn count_str(n: u128) -> String {
+    if n > 1_000_000 {
+        format!("{n:e}")
+    } else {
+        n.to_string()
+    }
+}
+
+/// A TOML value as a message prints it (strings quoted, numbers by [`num`]).
+pub(crate) fn show(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Float(x) => num(*x),
+        toml::Value::Integer(i) if i.unsigned_abs() > 1_000_000 => format!("{i:e}"),
+        toml::Value::Integer(i) => i.to_string(),
+        toml::Value::Array(a) => {
+            let items: Vec<String> = a.iter().map(show).collect();
+            format!("[{}]", items.join(", "))
+        }
+        toml::Value::Table(_) => "a table".into(),
+        other => other.to_string(),
+    }
+}
+
+/// A number: an integer or a float.
+fn number(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Integer(i) => Some(*i as f64),
+        toml::Value::Float(x) => Some(*x),
+        _ => None,
+    }
+}
+
+/// A whole number in `min..=max` (an integer, or a float without a fraction).
+fn whole(key: &str, v: &toml::Value, min: u64, max: u64) -> Result<u64, String> {
+    let n: Option<i128> = match v {
+        toml::Value::Integer(i) => Some(*i as i128),
+        toml::Value::Float(x) if x.is_finite() && x.fract() == 0.0 => {
+            Some(x.clamp(-1e30, 1e30) as i128)
+        }
+        _ => None,
+    };
+    match n {
+        Some(n) if n >= min as i128 && n <= max as i128 => Ok(n as u64),
+        Some(n) if n > max as i128 => Err(format!(
+            "`{key}` must be a whole number ≥ {min}, at most {}, got {}",
+            count_str(max as u128),
+            show(v)
+        )),
+        _ => Err(format!(
+            "`{key}` must be a whole number ≥ {min}, got {}",
+            show(v)
+        )),
+    }
+}
+
+fn string(key: &str, v: &toml::Value) -> Result<String, String> {
+    v.as_str()
+        .map(str::to_string)
+        .ok_or_else(|| format!("`{key}` must be text in quotes, got {}", show(v)))
+}
+
+/// `n` numbers `[a, b, …]`; `what` describes them ("[start, stop, count]").
+fn numbers(key: &str, v: &toml::Value, n: usize, what: &str) -> Result<Vec<f64>, String> {
+    let bad = || {
+        format!(
+            "`{key}` must be a list of {n} numbers {what}, got {}",
+            show(v)
+        )
+    };
+    let list = v.as_array().ok_or_else(bad)?;
+    if list.len() != n {
+        return Err(bad());
+    }
+    list.iter().map(|x| number(x).ok_or_else(bad)).collect()
+}
+
+/// A `[start, stop, count]` of `linspace` or `logspace`.
+fn spaced(key: &str, v: &toml::Value) -> Result<(f64, f64, usize), String> {
+    let x = numbers(key, v, 3, "[start, stop, count]")?;
+    let n = x[2];
+    // Below 2⁵³ every whole float is exact; the sweep's size limit refuses far less.
+    if !(n >= 1.0 && n.fract() == 0.0 && n < 9.007_199_254_740_992e15) {
+        return Err(format!(
+            "`{key}`: the count (its third number) must be a whole number ≥ 1, got {}",
+            num(n)
+        ));
+    }
+    Ok((x[0], x[1], n as usize))
+}
+
+fn design_kind(v: &toml::Value) -> Result<DesignKind, String> {
+    let names: Vec<String> = DESIGNS.iter().map(|d| format!("\"{d}\"")).collect();
+    let Some(d) = v.as_str() else {
+        return Err(format!(
+            "`design` must be one of {}, got {}",
+            names.join(", "),
+            show(v)
+        ));
+    };
+    match d {
+        "grid" => Ok(DesignKind::Grid),
+        "random" => Ok(DesignKind::Random),
+        "latin_hypercube" => Ok(DesignKind::LatinHypercube),
+        _ => Err(format!(
+            "`design`: unknown design \"{d}\" (one of {})",
+            names.join(", ")
+        )),
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 enum DesignKind {
     #[default]
     Grid,
     Random,
     LatinHypercube,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct AxisFile {
-    key: String,
-    values: Option<Vec<toml::Value>>,
-    linspace: Option<[f64; 3]>,
-    logspace: Option<[f64; 3]>,
-    range: Option<[f64; 2]>,
-    #[serde(default)]
-    log: bool,
-    zip: Option<String>,
 }
 
 /// How the design points are chosen.
@@ -160,79 +277,163 @@ impl Spec {
             }
             err
         })?;
+        let err = |r: String| SweepError::new(path, r);
         let dir = path.parent().unwrap_or(Path::new(""));
-        let name = f.name.unwrap_or_else(|| {
-            path.file_stem()
+        let name = match &f.name {
+            Some(v) => string("name", v).map_err(err)?,
+            None => path
+                .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "sweep".into())
-        });
-        let models = match f.models {
+                .unwrap_or_else(|| "sweep".into()),
+        };
+        let description = match &f.description {
+            Some(v) => string("description", v).map_err(err)?,
+            None => String::new(),
+        };
+        let base = match &f.base {
+            Some(v) => Some(dir.join(string("base", v).map_err(err)?)),
+            None => None,
+        };
+        let models = match &f.models {
             None => vec![Model::Dynamic],
-            Some(list) => list
-                .iter()
-                .map(|m| {
-                    Model::from_str(m, false).map_err(|_| {
-                        let names: Vec<String> = Model::value_variants()
-                            .iter()
-                            .filter_map(|v| v.to_possible_value())
-                            .map(|p| format!("`{}`", p.get_name()))
-                            .collect();
-                        SweepError::new(
-                            path,
-                            format!(
-                                "`models`: unknown model `{m}` (one of {})",
+            Some(v) => {
+                let names: Vec<String> = Model::value_variants()
+                    .iter()
+                    .filter_map(|v| v.to_possible_value())
+                    .map(|p| format!("\"{}\"", p.get_name()))
+                    .collect();
+                let list = v.as_array().ok_or_else(|| {
+                    err(format!(
+                        "`models` must be a list of model names (of {}), like [\"dynamic\"], got {}",
+                        names.join(", "),
+                        show(v)
+                    ))
+                })?;
+                list.iter()
+                    .map(|m| {
+                        let bad = || {
+                            err(format!(
+                                "`models`: unknown model {} (one of {})",
+                                show(m),
                                 names.join(", ")
-                            ),
-                        )
+                            ))
+                        };
+                        Model::from_str(m.as_str().ok_or_else(bad)?, false).map_err(|_| bad())
                     })
-                })
-                .collect::<Result<_, _>>()?,
+                    .collect::<Result<_, _>>()?
+            }
+        };
+        let kind = match &f.design {
+            Some(v) => design_kind(v).map_err(|r| {
+                let mut e = err(r);
+                if let Some(d) = v.as_str() {
+                    e.suggestions = super::close_to(d, DESIGNS)
+                        .into_iter()
+                        .map(str::to_string)
+                        .collect();
+                }
+                e
+            })?,
+            None => DesignKind::Grid,
+        };
+        let samples = match &f.samples {
+            Some(v) => Some(whole("samples", v, 1, usize::MAX as u64).map_err(err)? as usize),
+            None => None,
+        };
+        let seed = match &f.seed {
+            Some(v) => Some(whole("seed", v, 0, u64::MAX).map_err(err)?),
+            None => None,
+        };
+        let seeds = match &f.seeds {
+            Some(v) => whole("seeds", v, 1, u32::MAX as u64).map_err(err)? as u32,
+            None => 1,
+        };
+        let settle_tol = match &f.settle_tol {
+            Some(v) => match number(v) {
+                Some(x) if x.is_finite() && x > 0.0 => x,
+                _ => {
+                    return Err(err(format!(
+                        "`settle_tol` must be a number > 0 [m], got {}",
+                        show(v)
+                    )));
+                }
+            },
+            None => DEFAULT_SETTLE_TOL,
         };
         let need_samples = |what: &str| {
-            f.samples.ok_or_else(|| {
-                SweepError::new(
-                    path,
-                    format!("`samples`: design = \"{what}\" needs `samples`"),
-                )
+            samples.ok_or_else(|| {
+                err(format!(
+                    "`samples`: design = \"{what}\" needs `samples` (a whole number ≥ 1)"
+                ))
             })
         };
-        let design = match f.design {
+        let design = match kind {
             DesignKind::Grid => {
                 for (k, v) in [("samples", f.samples.is_some()), ("seed", f.seed.is_some())] {
                     if v {
-                        return Err(SweepError::new(
-                            path,
-                            format!(
-                                "`{k}`: only random and latin_hypercube designs take `{k}` (the noise seeds are `seeds`)"
-                            ),
-                        ));
+                        return Err(err(format!(
+                            "`{k}`: only random and latin_hypercube designs take `{k}` (the noise seeds are `seeds`)"
+                        )));
                     }
                 }
                 Design::Grid
             }
             DesignKind::Random => Design::Random {
                 samples: need_samples("random")?,
-                seed: f.seed.unwrap_or(0),
+                seed: seed.unwrap_or(0),
             },
             DesignKind::LatinHypercube => Design::LatinHypercube {
                 samples: need_samples("latin_hypercube")?,
-                seed: f.seed.unwrap_or(0),
+                seed: seed.unwrap_or(0),
             },
         };
-        let mut axes = Vec::new();
-        for a in f.axes {
-            let given: Vec<&str> = [
-                ("values", a.values.is_some()),
-                ("linspace", a.linspace.is_some()),
-                ("logspace", a.logspace.is_some()),
-                ("range", a.range.is_some()),
-            ]
-            .into_iter()
-            .filter_map(|(k, v)| v.then_some(k))
-            .collect();
-            let err = |r: String| SweepError::new(path, r).axis(&a.key);
-            if given.len() != 1 {
+        let tables = match &f.axis {
+            None => Vec::new(),
+            Some(toml::Value::Array(items)) => items.clone(),
+            Some(v) => {
                 return Err(err(format!(
+                    "`axis` must be a list of [[axis]] tables, got {}",
+                    show(v)
+                )));
+            }
+        };
+        let mut axes = Vec::new();
+        for (i, item) in tables.iter().enumerate() {
+            let toml::Value::Table(t) = item else {
+                return Err(err(format!(
+                    "`axis[{i}]` must be a table (an [[axis]] with a `key`), got {}",
+                    show(item)
+                )));
+            };
+            let key = match t.get("key") {
+                Some(toml::Value::String(k)) => k.clone(),
+                Some(v) => {
+                    return Err(err(format!(
+                        "`axis[{i}].key` must be a dot path of the scenario in quotes, like \"physics.friction\", got {}",
+                        show(v)
+                    )));
+                }
+                None => {
+                    return Err(err(format!(
+                        "`axis[{i}].key`: every axis needs a key, a dot path of the scenario like \"physics.friction\""
+                    )));
+                }
+            };
+            let aerr = |r: String| SweepError::new(path, r).axis(&key);
+            if let Some(unknown) = t.keys().find(|k| !AXIS_KEYS.contains(&k.as_str())) {
+                let mut e = aerr(format!("`{unknown}`: unknown key of an [[axis]]"));
+                e.suggestions = super::nearest(unknown, AXIS_KEYS)
+                    .into_iter()
+                    .map(str::to_string)
+                    .collect();
+                return Err(e);
+            }
+            let given: Vec<&str> = ["values", "linspace", "logspace", "range"]
+                .into_iter()
+                .filter(|k| t.contains_key(*k))
+                .collect();
+            if given.len() != 1 {
+                return Err(aerr(format!(
                     "give exactly one of `values`, `linspace`, `logspace`, `range` (got {})",
                     if given.is_empty() {
                         "none".to_string()
@@ -241,52 +442,64 @@ impl Spec {
                     }
                 )));
             }
-            if a.log && a.range.is_none() {
-                return Err(err("`log` applies to a `range`".into()));
+            let log = match t.get("log") {
+                Some(toml::Value::Boolean(b)) => *b,
+                Some(v) => {
+                    return Err(aerr(format!(
+                        "`log` must be true or false, got {}",
+                        show(v)
+                    )));
+                }
+                None => false,
+            };
+            let zip = match t.get("zip") {
+                Some(v) => Some(string("zip", v).map_err(&aerr)?),
+                None => None,
+            };
+            if log && !t.contains_key("range") {
+                return Err(aerr("`log` applies to a `range`".into()));
             }
-            let count = |x: f64, what: &str| {
-                if x >= 1.0 && x.fract() == 0.0 && x <= 1e9 {
-                    Ok(x as usize)
-                } else {
-                    Err(err(format!(
-                        "`{what}`: the number of values must be a whole number ≥ 1, got {x}"
-                    )))
+            let what = given[0];
+            let v = &t[what];
+            let values = match what {
+                "values" => match v {
+                    toml::Value::Array(list) => Values::List(list.clone()),
+                    _ => {
+                        return Err(aerr(format!(
+                            "`values` must be a list of values, like [0.1, 0.2], got {}",
+                            show(v)
+                        )));
+                    }
+                },
+                "linspace" => {
+                    let (start, stop, n) = spaced("linspace", v).map_err(&aerr)?;
+                    Values::Linspace { start, stop, n }
+                }
+                "logspace" => {
+                    let (start, stop, n) = spaced("logspace", v).map_err(&aerr)?;
+                    Values::Logspace { start, stop, n }
+                }
+                _ => {
+                    let x = numbers("range", v, 2, "[lo, hi]").map_err(&aerr)?;
+                    Values::Range {
+                        lo: x[0],
+                        hi: x[1],
+                        log,
+                    }
                 }
             };
-            let values = if let Some(v) = a.values {
-                Values::List(v)
-            } else if let Some([start, stop, n]) = a.linspace {
-                Values::Linspace {
-                    start,
-                    stop,
-                    n: count(n, "linspace")?,
-                }
-            } else if let Some([start, stop, n]) = a.logspace {
-                Values::Logspace {
-                    start,
-                    stop,
-                    n: count(n, "logspace")?,
-                }
-            } else {
-                let [lo, hi] = a.range.expect("one of four");
-                Values::Range { lo, hi, log: a.log }
-            };
-            axes.push(Axis {
-                key: a.key,
-                values,
-                zip: a.zip,
-            });
+            axes.push(Axis { key, values, zip });
         }
         let spec = Spec {
             source: path.to_path_buf(),
             name,
-            description: f.description,
-            base: f.base.map(|b| dir.join(b)),
+            description,
+            base,
             models,
             design,
             axes,
-            seeds: f.seeds.unwrap_or(1),
-            settle_tol: f.settle_tol.unwrap_or(DEFAULT_SETTLE_TOL),
+            seeds,
+            settle_tol,
         };
         spec.check()?;
         Ok(spec)
@@ -296,12 +509,7 @@ impl Spec {
     pub fn check(&self) -> Result<(), SweepError> {
         let file = self.source.as_path();
         let err = |r: String| SweepError::new(file, r);
-        if self.name.trim().is_empty() || self.name.contains(['/', '\\']) {
-            return Err(err(format!(
-                "`name`: `{}` must be non-empty, without path separators",
-                self.name
-            )));
-        }
+        check_name(&self.name).map_err(err)?;
         if self.models.is_empty() {
             return Err(err("`models`: needs at least one model".into()));
         }
@@ -314,12 +522,12 @@ impl Spec {
             return Err(err(format!("`models`: `{}` is listed twice", m.name())));
         }
         if self.seeds == 0 {
-            return Err(err("`seeds`: must be ≥ 1".into()));
+            return Err(err("`seeds` must be a whole number ≥ 1, got 0".into()));
         }
         if !(self.settle_tol.is_finite() && self.settle_tol > 0.0) {
             return Err(err(format!(
-                "`settle_tol`: must be > 0, got {}",
-                self.settle_tol
+                "`settle_tol` must be a number > 0 [m], got {}",
+                num(self.settle_tol)
             )));
         }
         let has_scenario_axis = self.axes.iter().any(|a| a.key == Axis::SCENARIO);
@@ -340,7 +548,7 @@ impl Spec {
             Design::Grid => false,
             Design::Random { samples, .. } | Design::LatinHypercube { samples, .. } => {
                 if samples == 0 {
-                    return Err(err("`samples`: must be ≥ 1".into()));
+                    return Err(err("`samples` must be a whole number ≥ 1, got 0".into()));
                 }
                 true
             }
@@ -348,7 +556,7 @@ impl Spec {
         let mut keys = std::collections::HashSet::new();
         for a in &self.axes {
             let aerr = |r: String| SweepError::new(file, r).axis(&a.key);
-            parse_key(&a.key).map_err(&aerr)?;
+            parse_key(&a.key).map_err(|r| aerr(format!("`key`: {r}")))?;
             if !keys.insert(a.key.as_str()) {
                 return Err(aerr("the key appears in two axes".into()));
             }
@@ -358,8 +566,18 @@ impl Spec {
                     a.key
                 )));
             }
+            // Finite ends, and a finite span: `linspace` and `range` compute
+            // `start + (stop - start)·u`, which is NaN past the span 1.8e308.
             let finite = |what: &str, xs: &[f64]| match xs.iter().find(|x| !x.is_finite()) {
-                Some(x) => Err(aerr(format!("`{what}`: {x} is not a finite number"))),
+                Some(x) => Err(aerr(format!(
+                    "`{what}`: {} is not a finite number",
+                    num(*x)
+                ))),
+                None if !(xs[1] - xs[0]).is_finite() => Err(aerr(format!(
+                    "`{what}`: the span from {} to {} is too large for a number",
+                    num(xs[0]),
+                    num(xs[1])
+                ))),
                 None => Ok(()),
             };
             match &a.values {
@@ -378,28 +596,39 @@ impl Spec {
                 Values::Linspace { start, stop, n } => {
                     finite("linspace", &[*start, *stop])?;
                     if *n == 0 {
-                        return Err(aerr("`linspace`: n must be ≥ 1".into()));
+                        return Err(aerr(
+                            "`linspace`: the count (its third number) must be a whole number ≥ 1, got 0".into(),
+                        ));
                     }
                 }
                 Values::Logspace { start, stop, n } => {
                     finite("logspace", &[*start, *stop])?;
                     if *start <= 0.0 || *stop <= 0.0 {
                         return Err(aerr(format!(
-                            "`logspace`: start and stop are the first and last values and must be > 0, got [{start}, {stop}]"
+                            "`logspace`: start and stop are the first and last values and must be > 0, got [{}, {}]",
+                            num(*start),
+                            num(*stop)
                         )));
                     }
                     if *n == 0 {
-                        return Err(aerr("`logspace`: n must be ≥ 1".into()));
+                        return Err(aerr(
+                            "`logspace`: the count (its third number) must be a whole number ≥ 1, got 0".into(),
+                        ));
                     }
                 }
                 Values::Range { lo, hi, log } => {
                     finite("range", &[*lo, *hi])?;
                     if lo >= hi {
-                        return Err(aerr(format!("`range`: needs lo < hi, got [{lo}, {hi}]")));
+                        return Err(aerr(format!(
+                            "`range`: needs lo < hi, got [{}, {}]",
+                            num(*lo),
+                            num(*hi)
+                        )));
                     }
                     if *log && *lo <= 0.0 {
                         return Err(aerr(format!(
-                            "`range` with `log = true`: needs lo > 0, got {lo}"
+                            "`range` with `log = true`: needs lo > 0, got {}",
+                            num(*lo)
                         )));
                     }
                 }
@@ -474,20 +703,40 @@ impl Axis {
         self.len() == 0
     }
 
-    /// The values of a grid axis.
-    pub fn grid_values(&self) -> Vec<toml::Value> {
-        let floats = |v: Vec<f64>| v.into_iter().map(toml::Value::Float).collect();
+    /// Value `k` of a grid axis, computed (a `linspace` of 10⁹ values is
+    /// never held in memory).
+    pub fn grid_value(&self, k: usize) -> toml::Value {
+        use super::design::{linspace_at, logspace_at};
         match &self.values {
-            Values::List(v) => v.clone(),
+            Values::List(v) => v[k].clone(),
             Values::Linspace { start, stop, n } => {
-                floats(super::design::linspace(*start, *stop, *n))
+                toml::Value::Float(linspace_at(*start, *stop, *n, k))
             }
             Values::Logspace { start, stop, n } => {
-                floats(super::design::logspace(*start, *stop, *n))
+                toml::Value::Float(logspace_at(*start, *stop, *n, k))
             }
-            Values::Range { .. } => Vec::new(),
+            // Not a grid axis (`check` refuses it in a grid): its low end.
+            Values::Range { lo, .. } => toml::Value::Float(*lo),
         }
     }
+}
+
+/// A sweep's name is one folder name: it names `out/sweeps/NAME`, which must
+/// stay inside `out/sweeps`.
+pub fn check_name(name: &str) -> Result<(), String> {
+    let bad = name.trim().is_empty()
+        || name == "."
+        || name == ".."
+        || name.contains(['/', '\\'])
+        || name.chars().any(char::is_control);
+    if bad {
+        return Err(format!(
+            "`name` must be one folder name (it names out/sweeps/NAME): not empty, not `.` or `..`, \
+             without `/`, `\\` or control characters; got {:?}",
+            name
+        ));
+    }
+    Ok(())
 }
 
 /// Column names of the results that an axis may not take.
