@@ -36,16 +36,13 @@ const AXIS_KEYS: &[&str] = &[
 /// The designs, as the file names them.
 const DESIGNS: &[&str] = &["grid", "random", "latin_hypercube"];
 
-/// A number as a message prints it: past 1e6 (or below 1e-4) in `{:e}`.
+/// A number as a message prints it: [`fmt_value`](crate::error::fmt_value)
+/// (past 1e6 or below 1e-4 in `{:e}`), NaN as TOML writes it.
 pub(crate) fn num(x: f64) -> String {
-    let a = x.abs();
     if x.is_nan() {
-        // As TOML writes them.
         "nan".into()
-    } else if a.is_finite() && (a >= 1e6 || (a > 0.0 && a < 1e-4)) {
-        format!("{x:e}")
     } else {
-        format!("{x}")
+        crate::error::fmt_value(x)
     }
 }
 
