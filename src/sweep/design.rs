@@ -132,8 +132,11 @@ pub fn random_at(ranges: &[Range], seed: u64, v: usize, axis: usize) -> f64 {
 /// A Latin hypercube of `samples` points, evaluated point by point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LatinHypercube {
+    /// One range per axis.
     pub ranges: Vec<Range>,
+    /// Points, and strata per axis.
     pub samples: usize,
+    /// Fixes the permutations and the offsets.
     pub seed: u64,
     /// Round keys of each axis's permutation of the strata.
     keys: Vec<[u64; FEISTEL_ROUNDS]>,
@@ -152,6 +155,7 @@ fn mix(mut z: u64) -> u64 {
 }
 
 impl LatinHypercube {
+    /// The design of `samples` points in `ranges` drawn with `seed` (nothing is drawn yet).
     pub fn new(ranges: &[Range], samples: usize, seed: u64) -> Self {
         // The axis's keys from its own stream (odd streams; offsets use the even ones).
         let keys = (0..ranges.len())

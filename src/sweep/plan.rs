@@ -111,7 +111,9 @@ pub enum Check {
 /// The size of a sweep, computed from its axes without expanding them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Size {
+    /// Design points.
     pub variants: u128,
+    /// variants × models × seeds.
     pub runs: u128,
 }
 
@@ -139,10 +141,15 @@ impl Size {
 /// first variant with one axis at an end of its range.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Probe {
+    /// Variant `v` of the plan.
     Variant(usize),
+    /// The first variant with axis `axis` at the `end` ("low" or "high") of its range.
     Edge {
+        /// The axis at an end.
         axis: usize,
+        /// One value per axis.
         values: Vec<toml::Value>,
+        /// "low" or "high".
         end: &'static str,
     },
 }
