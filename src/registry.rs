@@ -974,6 +974,36 @@ pub fn markdown_table() -> String {
     out
 }
 
+/// A scenario's keys that are not numbers (so not in [`PARAMS`]), which a
+/// sweep may still set.
+pub const OTHER_SCENARIO_KEYS: &[&str] = &[
+    "name",
+    "description",
+    "seed",
+    "tags",
+    "path.kind",
+    "path.closed",
+    "controller.kind",
+    "controller.pure_pursuit.regulate",
+    "physics.contact_model",
+    "robot.asset",
+    "log.pose_topic",
+    "log.command_topic",
+    "log.receive_time",
+    "log.start",
+];
+
+/// Every key a scenario file may hold (schedule columns and array-element
+/// keys as the registry writes them).
+pub fn scenario_keys() -> Vec<&'static str> {
+    PARAMS
+        .iter()
+        .filter(|p| p.home == Home::Scenario)
+        .map(|p| p.key)
+        .chain(OTHER_SCENARIO_KEYS.iter().copied())
+        .collect()
+}
+
 /// The registry entry of `key` (array indices dropped: `arena.obstacles[2].radius`
 /// is `arena.obstacles.radius`).
 pub fn find(key: &str) -> Option<&'static Param> {

@@ -236,6 +236,12 @@ fn bad_sweep_files_get_clear_errors() {
         "[[axis]]\nkey = \"phyics.friction\"\nvalues = [0.5]\n",
     );
     assert!(e.contains("did you mean `physics.friction`?"), "{e}");
+    // Case does not count, and only real keys are suggested (not `physics.Friction`).
+    let e = bad(
+        "unknown-case",
+        "[[axis]]\nkey = \"Physics.Friction\"\nvalues = [0.5]\n",
+    );
+    assert!(e.ends_with("did you mean `physics.friction`?"), "{e}");
     let e = bad(
         "unknown-gain",
         "[[axis]]\nkey = \"controller.gains.k4\"\nvalues = [0.5]\n",

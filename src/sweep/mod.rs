@@ -146,9 +146,11 @@ pub(crate) fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
 /// [`nearest`] without the fallback: empty if no candidate is close.
 pub(crate) fn close_to<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
     let limit = (word.chars().count() / 3).max(2);
+    // Case does not count: `Physics.Friction` is `physics.friction`.
+    let word = word.to_lowercase();
     let mut scored: Vec<(usize, &str)> = candidates
         .iter()
-        .map(|c| (edit_distance(word, c), *c))
+        .map(|c| (edit_distance(&word, &c.to_lowercase()), *c))
         .filter(|(d, _)| *d <= limit)
         .collect();
     scored.sort();
@@ -185,6 +187,7 @@ mod tests {
         );
         assert_eq!(nearest("zzz", &["a", "b"]), ["a", "b"]);
         assert!(close_to("zzz", &["a", "b"]).is_empty());
+        assert_eq!(close_to("Friction", &["dt", "friction"]), ["friction"]);
         let (u, e) =
             parse_unknown("unknown field `fricton`, expected one of `dt`, `friction`, `gravity`")
                 .unwrap();

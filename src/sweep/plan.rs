@@ -749,16 +749,28 @@ impl Plan {
             let parent = e.key.rsplit_once('.').map_or("", |p| p.0);
             let tail = axis.key.strip_prefix(&e.key).unwrap_or("");
             let exp: Vec<&str> = expected.iter().map(String::as_str).collect();
-            let suggestions = nearest(&unknown, &exp)
+            // Real keys only: the whole axis key against the registry's keys
+            // (case-insensitively), else the misspelt segment's neighbours
+            // that make a real key.
+            let real = crate::registry::scenario_keys();
+            let plain = crate::registry::strip_indices(&axis.key);
+            let mut suggestions: Vec<String> = super::close_to(&plain, &real)
                 .into_iter()
-                .map(|k| {
-                    if parent.is_empty() {
-                        format!("{k}{tail}")
-                    } else {
-                        format!("{parent}.{k}{tail}")
-                    }
-                })
+                .map(str::to_string)
                 .collect();
+            if suggestions.is_empty() {
+                suggestions = nearest(&unknown, &exp)
+                    .into_iter()
+                    .map(|k| {
+                        if parent.is_empty() {
+                            format!("{k}{tail}")
+                        } else {
+                            format!("{parent}.{k}{tail}")
+                        }
+                    })
+                    .filter(|k| real.contains(&crate::registry::strip_indices(k).as_str()))
+                    .collect();
+            }
             return SweepError {
                 file: self.spec.source.clone(),
                 axis: Some(axis.key.clone()),
