@@ -561,8 +561,9 @@ pub fn figure(c: &ScenarioComparison) -> anyhow::Result<String> {
     )
 }
 
-/// The overlay recording of one scenario: one colour per controller.
-pub fn overlay(c: &ScenarioComparison, file: &Path) -> anyhow::Result<()> {
+/// The overlay recording of one scenario: one colour per controller, under
+/// `file`'s temporary name until the returned file is committed.
+pub fn overlay(c: &ScenarioComparison, file: &Path) -> anyhow::Result<crate::atomic_file::Staged> {
     let meta = crate::record::scenario_meta(&c.loaded, c.model);
     let names: Vec<String> = c
         .rows
@@ -581,25 +582,45 @@ pub fn overlay(c: &ScenarioComparison, file: &Path) -> anyhow::Result<()> {
             })
         })
         .collect();
-    crate::record::write_runs_overlay(file, &meta, &runs)
+    crate::record::stage_runs_overlay(file, &meta, &runs)
 }
 
 /// Write report.md, report.json, one SVG figure and one overlay .rrd per scenario into `dir`.
 pub fn write_report(dir: &Path, comparisons: &[ScenarioComparison]) -> anyhow::Result<()> {
+    crate::atomic_file::commit_all(stage_report(dir, comparisons, None)?)
+}
+
+/// [`write_report`]'s files under their temporary names (see
+/// [`crate::atomic_file::commit_all`]); `stop` is polled after each scenario's
+/// files and gives [`crate::interrupt::Interrupted`] (the staged files are removed).
+pub fn stage_report(
+    dir: &Path,
+    comparisons: &[ScenarioComparison],
+    stop: Option<&std::sync::atomic::AtomicBool>,
+) -> anyhow::Result<Vec<crate::atomic_file::Staged>> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut staged = Vec::new();
     for c in comparisons {
+        crate::interrupt::check(stop)?;
         let svg = figure(c)?;
-        crate::atomic_file::write(&dir.join(format!("{}.svg", c.scenario)), svg)
-            .with_context(|| format!("cannot write the figure of {}", c.scenario))?;
+        staged.push(
+            crate::atomic_file::stage(&dir.join(format!("{}.svg", c.scenario)), svg)
+                .with_context(|| format!("cannot write the figure of {}", c.scenario))?,
+        );
         let rrd = dir.join(format!("{}.rrd", c.scenario));
-        overlay(c, &rrd).with_context(|| format!("cannot write {}", rrd.display()))?;
+        staged.push(overlay(c, &rrd).with_context(|| format!("cannot write {}", rrd.display()))?);
     }
+    crate::interrupt::check(stop)?;
     let json = serde_json::to_string_pretty(comparisons)?;
-    crate::atomic_file::write(&dir.join("report.json"), json)
-        .context("cannot write report.json")?;
-    crate::atomic_file::write(&dir.join("report.md"), markdown(comparisons, true))
-        .context("cannot write report.md")?;
-    Ok(())
+    staged.push(
+        crate::atomic_file::stage(&dir.join("report.json"), json)
+            .context("cannot write report.json")?,
+    );
+    staged.push(
+        crate::atomic_file::stage(&dir.join("report.md"), markdown(comparisons, true))
+            .context("cannot write report.md")?,
+    );
+    Ok(staged)
 }
 
 /// Markers around the generated table in a Markdown file.

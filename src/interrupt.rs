@@ -31,3 +31,31 @@ pub fn requested() -> bool {
 pub fn request_stop() {
     STOP.store(true, Ordering::SeqCst);
 }
+
+/// The error of work stopped by the flag: the caller writes nothing and
+/// exits with [`EXIT_INTERRUPTED`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Interrupted;
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("interrupted (Ctrl-C, SIGTERM or SIGHUP)")
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// `Err(Interrupted)` if `flag` (when given) is set: a point at which long
+/// work gives up, before anything lands under its final name.
+pub fn check(flag: Option<&AtomicBool>) -> Result<(), Interrupted> {
+    match flag {
+        Some(f) if f.load(Ordering::Relaxed) => Err(Interrupted),
+        _ => Ok(()),
+    }
+}
+
+/// Was `e` caused by a stop (an [`Interrupted`] anywhere in its chain, or
+/// the process's flag set while the error happened)?
+pub fn caused(e: &anyhow::Error) -> bool {
+    requested() || e.chain().any(|c| c.is::<Interrupted>())
+}

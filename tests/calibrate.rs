@@ -272,6 +272,7 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
         horizon: 1.0,
         max_iters: 15,
         gauss_newton_iters: 2,
+        ..Options::default()
     };
     let fit = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
@@ -289,4 +290,88 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
     assert_eq!(ma.latency.to_bits(), mb.latency.to_bits());
     assert_eq!(a.parameters, b.parameters);
     assert_eq!(a.after, b.after);
+}
+
+/// SIGTERM (a batch scheduler's stop) mid-fit: the fit stops at its next
+/// cost evaluation and nothing is written, neither the asset nor the report
+/// nor a temporary; stderr says so and the exit status is 130. (Before the
+/// handler, SIGTERM killed it, status "signal 15", leaving the temporary.)
+#[test]
+fn sigterm_stops_calibrate_without_writing_anything() {
+    let dir = scratch("calibrate-sigterm");
+    output_ok(bin().current_dir(&dir).args([
+        "run",
+        "--no-record",
+        "--log",
+        "log.csv",
+        "--duration",
+        "60",
+    ]));
+    let out = dir.join("cal");
+    std::fs::create_dir_all(&out).unwrap();
+    let t0 = std::time::Instant::now();
+    let (status, err) = signal_when(
+        bin().current_dir(&dir).args([
+            "calibrate",
+            "log.csv",
+            "--fit",
+            "wheel_separation,motor.resistance,wheel_radius",
+            "--max-iters",
+            "100000",
+            "--out",
+            "cal/cal.toml",
+            "--report",
+            "cal/cal.json",
+        ]),
+        "TERM",
+        // Once it says it is fitting (or, for a build that does not, after
+        // a while: then SIGTERM lands mid-fit too).
+        |lines| {
+            lines.iter().any(|l| l.starts_with("fitting "))
+                || t0.elapsed() >= std::time::Duration::from_millis(1500)
+        },
+    );
+    let err = err.join("\n");
+    assert_eq!(status.code(), Some(130), "{status:?}: {err}");
+    assert!(
+        err.contains("interrupted: no calibrated asset written"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(file_names(&out), Vec::<String>::new(), "nothing written");
+}
+
+/// The write check at start-up leaves the final name alone: it creates and
+/// removes a temporary beside it instead of creating the file itself (a kill
+/// between the two left a zero-length `cal.toml` under the final name). A
+/// dangling symbolic link under the final name shows it: opening the final
+/// name creates the link's target, and removing it removes the link.
+#[test]
+fn the_start_up_write_check_does_not_touch_the_final_name() {
+    let dir = scratch("calibrate-check");
+    let target = dir.join("elsewhere/cal.toml");
+    std::fs::create_dir_all(target.parent().unwrap()).unwrap();
+    let link = dir.join("cal.toml");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    garcia_twin::cli::check_writable(&link).unwrap();
+    assert!(
+        std::fs::symlink_metadata(&link).is_ok_and(|m| m.file_type().is_symlink()),
+        "the link under the final name was removed"
+    );
+    assert!(
+        !target.exists(),
+        "the check created a file under the final name"
+    );
+    assert_eq!(temporaries(&dir), Vec::<String>::new());
+    // Missing directories are created; nothing is left in them.
+    let fresh = dir.join("new/sub/cal.toml");
+    garcia_twin::cli::check_writable(&fresh).unwrap();
+    assert_eq!(file_names(&dir.join("new/sub")), Vec::<String>::new());
+    // An existing file keeps its content.
+    std::fs::write(&fresh, "old").unwrap();
+    garcia_twin::cli::check_writable(&fresh).unwrap();
+    assert_eq!(std::fs::read_to_string(&fresh).unwrap(), "old");
+    // A directory is refused.
+    assert!(garcia_twin::cli::check_writable(&dir).is_err());
 }

@@ -286,3 +286,28 @@ fn the_readme_table_is_the_current_comparison() {
         "README.md's comparison table is stale: run `cargo run --release -- compare --readme README.md`"
     );
 }
+
+/// SIGTERM while the report's figures and overlays are being written: no
+/// report, no overlay, no temporary, exit status 130 (as a stop during the
+/// runs). The signal goes while the first overlay's temporary is the only one.
+#[test]
+fn sigterm_while_writing_the_report_writes_no_report() {
+    let dir = scratch("compare-sigterm-report");
+    let rrd_temps = || {
+        temporaries(&dir)
+            .into_iter()
+            .filter(|n| n.contains(".rrd.partial-"))
+            .count()
+    };
+    let (status, err) = signal_when(
+        bin()
+            .args(["compare", "--model", "kinematic", "--report"])
+            .arg(&dir),
+        "TERM",
+        |_| rrd_temps() == 1,
+    );
+    let err = err.join("\n");
+    assert_eq!(status.code(), Some(130), "{status:?}: {err}");
+    assert!(err.contains("interrupted: no report written"), "{err}");
+    assert_eq!(file_names(&dir), Vec::<String>::new(), "{err}");
+}

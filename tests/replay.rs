@@ -383,3 +383,37 @@ fn commands_tables_are_validated_like_the_rest() {
     .unwrap_err();
     assert_eq!(e.key, "path", "{e}");
 }
+
+/// SIGTERM while `replay` writes its recording: neither the recording nor
+/// the CSV nor a temporary is left, stderr says so and the exit status is
+/// 130. (Before, `replay` did not catch the signal: killed, status "signal
+/// 15", its temporary left beside the final name.)
+#[test]
+fn sigterm_while_replay_writes_leaves_no_file() {
+    let dir = scratch("replay-sigterm");
+    let log = dir.join("long.csv");
+    output_ok(
+        bin()
+            .args(["run", "--no-record", "--duration", "300", "--log"])
+            .arg(&log),
+    );
+    let out = dir.join("out");
+    let (status, err) = signal_when(
+        bin()
+            .arg("replay")
+            .arg(&log)
+            .arg("--out")
+            .arg(out.join("long.rrd"))
+            .arg("--csv")
+            .arg(out.join("track.csv")),
+        "TERM",
+        |_| !temporaries(&out).is_empty(),
+    );
+    let err = err.join("\n");
+    assert_eq!(status.code(), Some(130), "{status:?}: {err}");
+    assert!(
+        err.contains("interrupted: no recording or CSV written"),
+        "{err}"
+    );
+    assert_eq!(file_names(&out), Vec::<String>::new(), "{err}");
+}

@@ -959,6 +959,198 @@ values = [0.8, 1.2, 1.6, 2.0, 2.4]
     );
 }
 
+/// A PID that no process has: a child that has exited and been reaped.
+fn dead_pid() -> u32 {
+    let mut c = std::process::Command::new("true").spawn().unwrap();
+    let pid = c.id();
+    c.wait().unwrap();
+    assert!(!garcia_twin::atomic_file::process_alive(pid));
+    pid
+}
+
+/// A sweep killed with SIGKILL (Slurm's after its grace period, the OOM
+/// killer) cannot clean up: its results' temporary stays. `--resume` removes
+/// it, and every temporary of the shard's files whose writer is gone, but
+/// not one whose writer is alive, nor another shard's.
+#[test]
+fn resume_removes_the_temporaries_of_a_killed_sweep_but_not_live_ones() {
+    let dir = scratch("sigkill-sweep");
+    let f = sweep_file(
+        &dir,
+        "killed",
+        r#"
+seeds = 4
+[[axis]]
+key = "duration"
+values = [15.0]
+[[axis]]
+key = "controller.gains.k1"
+values = [0.8, 1.2, 1.6, 2.0]
+"#,
+    );
+    let out = dir.join("out");
+    let results_temp = |_: &[String]| {
+        temporaries(&out)
+            .iter()
+            .any(|n| n.starts_with(".results.partial.parquet.partial-"))
+    };
+    let (status, err) = signal_when(
+        bin().args(["sweep", s(&f), "--out", s(&out), "--threads", "1"]),
+        "KILL",
+        results_temp,
+    );
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(status.signal(), Some(9), "{err:?}");
+    let left = temporaries(&out);
+    assert!(
+        left.iter()
+            .any(|n| n.starts_with(".results.partial.parquet.partial-")),
+        "{left:?}"
+    );
+    // Beside it: a temporary of a writer that is alive (this test process),
+    // one of a dead writer in the recordings, and another shard's.
+    let live = out.join(format!(
+        ".results.partial.parquet.partial-{}",
+        std::process::id()
+    ));
+    std::fs::write(&live, "").unwrap();
+    let dead = dead_pid();
+    let rec_dir = out.join("recordings");
+    std::fs::create_dir_all(&rec_dir).unwrap();
+    let dead_recording = rec_dir.join(format!(".run-000003-dynamic.rrd.partial-{dead}"));
+    std::fs::write(&dead_recording, "").unwrap();
+    let other_shard = out.join(format!(".shard-0001-of-0002.parquet.partial-{dead}"));
+    std::fs::write(&other_shard, "").unwrap();
+
+    let o = output_ok(bin().args(["sweep", s(&f), "--out", s(&out), "--resume"]));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(out.join("results.parquet").is_file());
+    assert_eq!(rows_untimed(&out.join("results.parquet")).1.len(), 16);
+    let mut expected = vec![
+        live.file_name().unwrap().to_string_lossy().into_owned(),
+        other_shard
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned(),
+    ];
+    expected.sort();
+    assert_eq!(temporaries(&out), expected, "{err}");
+    assert!(temporaries(&rec_dir).is_empty());
+    for l in &left {
+        assert!(
+            err.contains(&format!("removed {}", out.join(l).display())),
+            "{l}: {err}"
+        );
+    }
+}
+
+/// `sbatch deploy/slurm/sweep.sbatch …` as the docs say it: the task finds
+/// `garcia-twin` as $GARCIA_TWIN, on PATH, or as the checkout's release build
+/// under $SLURM_SUBMIT_DIR, and without any of them fails at once with one
+/// line saying how to get the binary. Runs the script without Slurm, with a
+/// fake environment and a fake binary that records its arguments.
+#[test]
+fn the_sbatch_script_finds_the_binary_or_says_how_to_build_it() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = scratch("sbatch-bin");
+    let bash = ["/bin/bash", "/usr/bin/bash"]
+        .into_iter()
+        .find(|b| Path::new(b).exists())
+        .expect("bash");
+    let script = root().join("deploy/slurm/sweep.sbatch");
+    // A fake garcia-twin that writes its arguments, one a line, to $ARGS_FILE.
+    let fake = |path: &Path| {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(
+            path,
+            "#!/bin/sh\nfor a in \"$0\" \"$@\"; do printf '%s\\n' \"$a\"; done > \"$ARGS_FILE\"\n",
+        )
+        .unwrap();
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    };
+    // An empty PATH: only the shell's builtins (and no garcia-twin).
+    let empty = dir.join("empty-path");
+    std::fs::create_dir_all(&empty).unwrap();
+    let args_file = dir.join("args.txt");
+    let task = |submit: &Path, env: &[(&str, &Path)]| {
+        let _ = std::fs::remove_file(&args_file);
+        let mut c = std::process::Command::new(bash);
+        c.env_clear()
+            .env("PATH", &empty)
+            .env("SLURM_SUBMIT_DIR", submit)
+            .env("SLURM_CPUS_PER_TASK", "3")
+            .env("ARGS_FILE", &args_file)
+            .current_dir(&dir)
+            .arg(&script)
+            .args(["sweeps/x.toml", "out/x", "--shards", "4"]);
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        let o = c.output().unwrap();
+        let args = std::fs::read_to_string(&args_file).ok();
+        (o, args)
+    };
+    let expected_args = |bin: &Path| {
+        format!(
+            "{}\nsweep\nsweeps/x.toml\n--out\nout/x\n--shard\nauto\n--threads\n3\n--resume\n--shards\n4\n",
+            bin.display()
+        )
+    };
+
+    // Nothing anywhere: one line on stderr naming both ways to get the binary.
+    let bare = dir.join("bare-checkout");
+    std::fs::create_dir_all(&bare).unwrap();
+    let (o, args) = task(&bare, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(127), "{err}");
+    assert!(args.is_none(), "nothing ran");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    for needle in [
+        "cargo install --path .",
+        "cargo build --release",
+        "GARCIA_TWIN",
+        &bare
+            .join("target/release/garcia-twin")
+            .display()
+            .to_string(),
+    ] {
+        assert!(err.contains(needle), "`{needle}` missing: {err}");
+    }
+    assert!(!err.contains("not found"), "{err}");
+
+    // The checkout's release build, found through SLURM_SUBMIT_DIR.
+    let checkout = dir.join("checkout");
+    let built = checkout.join("target/release/garcia-twin");
+    fake(&built);
+    let (o, args) = task(&checkout, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(args.as_deref(), Some(expected_args(&built).as_str()));
+
+    // One on PATH comes before the checkout's; GARCIA_TWIN before both.
+    let bin_dir = dir.join("bin");
+    let on_path = bin_dir.join("garcia-twin");
+    fake(&on_path);
+    let (o, args) = task(&checkout, &[("PATH", &bin_dir)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(args.as_deref(), Some(expected_args(&on_path).as_str()));
+    let chosen = dir.join("chosen/garcia-twin");
+    fake(&chosen);
+    let (o, args) = task(&checkout, &[("PATH", &bin_dir), ("GARCIA_TWIN", &chosen)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(args.as_deref(), Some(expected_args(&chosen).as_str()));
+    // A GARCIA_TWIN that is not there fails at once too, naming it.
+    let missing = dir.join("missing/garcia-twin");
+    let (o, args) = task(&checkout, &[("GARCIA_TWIN", &missing)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(127), "{err}");
+    assert!(args.is_none());
+    assert!(
+        err.contains(&format!("GARCIA_TWIN={}", missing.display())),
+        "{err}"
+    );
+}
+
 #[test]
 fn record_failed_writes_recordings_of_exactly_the_runs_that_did_not_settle() {
     let dir = scratch("record");

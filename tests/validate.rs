@@ -193,3 +193,29 @@ fn validate_report_writes_json_markdown_and_one_overlay_per_scenario() {
     }
     assert!(md.contains("## Why they differ"));
 }
+
+/// SIGTERM once the report's recordings are being written: as during the
+/// runs, no report (no report.json, report.md, overlay or temporary) and
+/// exit status 130, as the README says. The signal goes once the first
+/// overlay's temporary exists and no second one does, so at least three
+/// more overlays are still to be written when it lands. (Before, the flag
+/// was not looked at after the runs: exit 0 and the whole report.)
+#[test]
+fn sigterm_while_recording_the_report_writes_no_report() {
+    let dir = scratch("validate-sigterm-recording");
+    let rrd_temps = || {
+        temporaries(&dir)
+            .into_iter()
+            .filter(|n| n.contains(".rrd.partial-"))
+            .count()
+    };
+    let (status, err) = signal_when(
+        bin().args(["validate", "--fast", "--report"]).arg(&dir),
+        "TERM",
+        |_| rrd_temps() == 1,
+    );
+    let err = err.join("\n");
+    assert_eq!(status.code(), Some(130), "{status:?}: {err}");
+    assert!(err.contains("interrupted: no report written"), "{err}");
+    assert_eq!(file_names(&dir), Vec::<String>::new(), "{err}");
+}

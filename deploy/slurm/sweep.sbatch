@@ -14,7 +14,13 @@
 # --cpus-per-task becomes --threads. The output directory must be on a file
 # system every node sees. A task stopped by its time limit or by preemption
 # (SIGTERM) keeps its finished rows; `--resume` below makes a requeued task
-# run only what is missing. Set GARCIA_TWIN to the binary if it is not on PATH.
+# run only what is missing.
+#
+# The binary: $GARCIA_TWIN if set, else `garcia-twin` on PATH (`cargo install
+# --path .`), else target/release/garcia-twin under the directory sbatch was
+# run from ($SLURM_SUBMIT_DIR: submit from the checkout after `cargo build
+# --release`). Without one the task fails at once, saying so, instead of every
+# task failing with `garcia-twin: not found`.
 #SBATCH --job-name=garcia-sweep
 #SBATCH --cpus-per-task=2
 #SBATCH --output=slurm-%x-%A_%a.out
@@ -27,5 +33,23 @@ fi
 sweep=$1
 out=$2
 shift 2
-exec "${GARCIA_TWIN:-garcia-twin}" sweep "$sweep" --out "$out" --shard auto \
+# Builtins only (no dirname, no which).
+fail() {
+    echo "sweep.sbatch: $*" >&2
+    exit 127
+}
+if [ -n "${GARCIA_TWIN:-}" ]; then
+    # A path, or a command name looked up on PATH.
+    bin=$(command -v "$GARCIA_TWIN") && [ -f "$bin" ] && [ -x "$bin" ] \
+        || fail "GARCIA_TWIN=$GARCIA_TWIN is not an executable file (nor a command on PATH)"
+elif bin=$(command -v garcia-twin); then
+    :
+else
+    submit=${SLURM_SUBMIT_DIR:-$PWD}
+    bin=$submit/target/release/garcia-twin
+    [ -f "$bin" ] && [ -x "$bin" ] || fail "garcia-twin is neither on PATH nor at $bin: \
+install it with \`cargo install --path .\` or build it with \`cargo build --release\` in the checkout \
+you submit from (or set GARCIA_TWIN to the binary)"
+fi
+exec "$bin" sweep "$sweep" --out "$out" --shard auto \
     --threads "${SLURM_CPUS_PER_TASK:-1}" --resume "$@"

@@ -52,10 +52,19 @@ pub fn asset_toml(robot: &Robot, cal: &Calibration, date: &str) -> anyhow::Resul
 
 /// Write the calibrated asset atomically and check that it loads back.
 pub fn write_asset(path: &Path, robot: &Robot, cal: &Calibration) -> anyhow::Result<()> {
+    stage_asset(path, robot, cal)?.commit()
+}
+
+/// [`write_asset`] up to the rename (see [`crate::atomic_file::Staged`]).
+pub fn stage_asset(
+    path: &Path,
+    robot: &Robot,
+    cal: &Calibration,
+) -> anyhow::Result<crate::atomic_file::Staged> {
     let text = asset_toml(robot, cal, &today())?;
     Robot::from_toml(path, &text)
         .map_err(|e| anyhow::anyhow!("the calibrated asset does not read back: {e}"))?;
-    crate::atomic_file::write(path, text)
+    crate::atomic_file::stage(path, text)
 }
 
 #[cfg(test)]

@@ -21,12 +21,16 @@
 //! a flat direction of the scaled Jacobian, or correlated above
 //! [`MAX_CORRELATION`], are reported as not identifiable and keep their
 //! starting values in the output.
+//!
+//! A stop flag ([`Options::stop`], set by Ctrl-C or SIGTERM) is polled at
+//! every cost evaluation: once it is set no further segment is replayed and
+//! [`calibrate`] returns [`crate::interrupt::Interrupted`].
 
 pub mod asset;
 pub mod gauss_newton;
 pub mod params;
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{Result, bail};
@@ -49,7 +53,7 @@ pub const MAX_CORRELATION: f64 = 0.95;
 pub const MAX_RELATIVE_STD: f64 = 0.25;
 
 /// Knobs of a calibration.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Options {
     /// Segment length [s].
     pub horizon: f64,
@@ -57,6 +61,8 @@ pub struct Options {
     pub max_iters: u64,
     /// Most Gauss–Newton iterations after Nelder–Mead (0: none).
     pub gauss_newton_iters: u64,
+    /// Stop flag (Ctrl-C, SIGTERM), polled at every cost evaluation.
+    pub stop: Option<&'static AtomicBool>,
 }
 
 impl Default for Options {
@@ -65,6 +71,7 @@ impl Default for Options {
             horizon: DEFAULT_HORIZON,
             max_iters: 40,
             gauss_newton_iters: 10,
+            stop: None,
         }
     }
 }
@@ -133,6 +140,7 @@ struct Problem<'a> {
     segments: Vec<Segment>,
     heading_weight: f64,
     evaluations: AtomicUsize,
+    stop: Option<&'static AtomicBool>,
     /// Cost at the start, which normalises the optimiser's cost.
     j0: f64,
 }
@@ -151,12 +159,19 @@ impl Problem<'_> {
 
     /// Residuals of every segment in order: (dx, dy, w·dψ) per pose; `None` if the model fails.
     fn residuals(&self, m: &ReplayModel) -> Option<Vec<f64>> {
+        // Stopped: no more replays; the caller sees the flag and gives up.
+        if self.stopped() {
+            return None;
+        }
         self.evaluations.fetch_add(1, Ordering::Relaxed);
         m.robot.validate().ok()?;
         let per: Vec<Option<Vec<f64>>> = self
             .segments
             .par_iter()
             .map(|s| {
+                if self.stopped() {
+                    return None;
+                }
                 let pred =
                     predict_restart(m, &self.prepared[s.log], PlantKind::Twin, s.t0, &s.query)
                         .ok()?;
@@ -174,6 +189,15 @@ impl Problem<'_> {
             out.extend(r?);
         }
         Some(out)
+    }
+
+    fn stopped(&self) -> bool {
+        crate::interrupt::check(self.stop).is_err()
+    }
+
+    /// `Err(Interrupted)` once the stop flag is set.
+    fn check_stop(&self) -> Result<()> {
+        crate::interrupt::check(self.stop).map_err(anyhow::Error::new)
     }
 
     fn mean_square(r: &[f64]) -> f64 {
@@ -225,6 +249,10 @@ impl CostFunction for Cost<'_, '_> {
 
     fn cost(&self, z: &Vec<f64>) -> Result<f64, argmin::core::Error> {
         let pb = self.0;
+        if pb.stopped() {
+            // Ends the optimiser's run; `calibrate` reports the stop.
+            return Err(argmin::core::Error::msg("interrupted"));
+        }
         let (p, excess) = pb.values(z);
         let j = match pb.residuals(&pb.model(&p)) {
             Some(r) => Problem::mean_square(&r) / pb.j0,
@@ -368,11 +396,13 @@ pub fn calibrate(
         segments: segs,
         heading_weight: 0.5 * start.robot.geometry.wheel_separation,
         evaluations: AtomicUsize::new(0),
+        stop: opts.stop,
         j0: 1.0,
     };
-    let r_start = problem
-        .residuals(start)
-        .ok_or_else(|| anyhow::anyhow!("the starting model does not run on the logs"))?;
+    let r_start = problem.residuals(start);
+    problem.check_stop()?;
+    let r_start =
+        r_start.ok_or_else(|| anyhow::anyhow!("the starting model does not run on the logs"))?;
     let before = problem.segment_error(&r_start);
     problem.j0 = Problem::mean_square(&r_start).max(1e-300);
 
@@ -392,8 +422,9 @@ pub fn calibrate(
             .map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
         let res = Executor::new(Cost(&problem), solver)
             .configure(|s| s.max_iters(opts.max_iters))
-            .run()
-            .map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
+            .run();
+        problem.check_stop()?;
+        let res = res.map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
         if let Some(b) = res.state().get_best_param() {
             best = b.clone();
         }
@@ -414,9 +445,9 @@ pub fn calibrate(
             apply: &apply,
             step: 0.1,
         };
-        let start_cost = Cost(&problem)
-            .cost(&best)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let start_cost = Cost(&problem).cost(&best);
+        problem.check_stop()?;
+        let start_cost = start_cost.map_err(|e| anyhow::anyhow!("{e}"))?;
         // A tight tolerance: weakly seen parameters (a motor behind a
         // speed loop) move little per iteration while the cost barely changes.
         let solver = argmin::solver::gaussnewton::GaussNewton::new()
@@ -426,6 +457,7 @@ pub fn calibrate(
         let res = Executor::new(op, solver)
             .configure(|s| s.param(best.clone()).max_iters(opts.gauss_newton_iters))
             .run();
+        problem.check_stop()?;
         if let Ok(res) = res
             && let Some(b) = res.state().get_best_param()
             && Cost(&problem).cost(b).is_ok_and(|c| c < start_cost)
@@ -435,6 +467,7 @@ pub fn calibrate(
     }
     let (fitted, _) = problem.values(&best);
     let analysis = analyse(&problem, &fitted);
+    problem.check_stop()?;
 
     // The output: identifiable parameters fitted, the others at their start.
     let mut out_values = fitted.clone();
@@ -444,9 +477,10 @@ pub fn calibrate(
         }
     }
     let out_model = problem.model(&out_values);
-    let r_after = problem
-        .residuals(&out_model)
-        .ok_or_else(|| anyhow::anyhow!("the calibrated model does not run on the logs"))?;
+    let r_after = problem.residuals(&out_model);
+    problem.check_stop()?;
+    let r_after =
+        r_after.ok_or_else(|| anyhow::anyhow!("the calibrated model does not run on the logs"))?;
     let after = problem.segment_error(&r_after);
     let parameters = params
         .iter()

@@ -6,7 +6,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Args;
 
-use super::output::{out, outln};
+use super::common::{commit_unless_interrupted, unless_interrupted_then};
+use super::output::{errln, out, outln};
 use super::replay::{LogArgs, log_stem, read_log};
 use super::{check_writable, flags};
 use crate::calibrate::{self, DEFAULT_HORIZON, Options, asset};
@@ -44,6 +45,10 @@ pub struct CalibrateArgs {
 }
 
 pub(super) fn cmd_calibrate(a: &CalibrateArgs) -> anyhow::Result<ExitCode> {
+    // Ctrl-C, SIGTERM and SIGHUP stop the fit at its next cost evaluation;
+    // nothing is written then (the outputs land together, or not at all).
+    // Installed first, so that a stop during start-up is one too.
+    let stop = crate::interrupt::install();
     let params = calibrate::parse_keys(&a.fit)
         .map_err(|r| crate::error::ConfigError::new(super::CLI_FILE, "--fit", r))?;
     flags().positive("--horizon", a.horizon)?;
@@ -72,13 +77,32 @@ pub(super) fn cmd_calibrate(a: &CalibrateArgs) -> anyhow::Result<ExitCode> {
         horizon: a.horizon,
         max_iters: a.max_iters,
         gauss_newton_iters: a.gauss_newton_iters,
+        stop: Some(stop),
     };
-    let (cal, fitted) = calibrate::calibrate(&logs, &model, &params, opts)?;
-    asset::write_asset(&out, &fitted.robot, &cal)?;
+    errln!(
+        "fitting {} to {} log(s); Ctrl-C stops without writing",
+        params.iter().map(|p| p.key).collect::<Vec<_>>().join(", "),
+        logs.len()
+    );
+    const NOT_WRITTEN: &str = "no calibrated asset written";
+    let (cal, fitted) = match unless_interrupted_then(
+        calibrate::calibrate(&logs, &model, &params, opts),
+        NOT_WRITTEN,
+    )? {
+        Ok(r) => r,
+        Err(code) => return Ok(code),
+    };
+    let mut staged = vec![asset::stage_asset(&out, &fitted.robot, &cal)?];
     let mut v = serde_json::to_value(&cal)?;
     v["asset"] = out.display().to_string().into();
     if let Some(p) = &a.report {
-        crate::atomic_file::write(p, serde_json::to_string_pretty(&v)?)?;
+        staged.push(crate::atomic_file::stage(
+            p,
+            serde_json::to_string_pretty(&v)?,
+        )?);
+    }
+    if let Err(code) = commit_unless_interrupted(staged, NOT_WRITTEN)? {
+        return Ok(code);
     }
     if a.json {
         outln!("{}", serde_json::to_string(&v)?);

@@ -10,7 +10,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use super::output::{errln, outln};
+use super::output::errln;
 use super::{CLI_FILE, check_writable, flags};
 use crate::error::ConfigError;
 use crate::metrics::DEFAULT_SETTLE_TOL;
@@ -98,26 +98,51 @@ pub fn prepare_report_dir(dir: &Path) -> anyhow::Result<()> {
 /// A batch command's result, or, if Ctrl-C or SIGTERM stopped it, the exit
 /// code that says so (no report is written, so none is left half done).
 pub fn unless_interrupted<T>(r: anyhow::Result<T>) -> anyhow::Result<Result<T, ExitCode>> {
+    unless_interrupted_then(r, "no report written")
+}
+
+/// [`unless_interrupted`], saying `what` was (not) done: `interrupted: WHAT`.
+pub fn unless_interrupted_then<T>(
+    r: anyhow::Result<T>,
+    what: &str,
+) -> anyhow::Result<Result<T, ExitCode>> {
     match r {
         Ok(v) => Ok(Ok(v)),
-        Err(_) if crate::interrupt::requested() => {
-            errln!("interrupted: no report written");
-            Ok(Err(ExitCode::from(crate::interrupt::EXIT_INTERRUPTED)))
-        }
+        Err(e) if crate::interrupt::caused(&e) => Ok(Err(interrupted(what))),
         Err(e) => Err(e),
     }
 }
 
+/// Say on stderr that a stop ended the command (`interrupted: WHAT`) and
+/// return its exit status, 130.
+pub fn interrupted(what: &str) -> ExitCode {
+    errln!("interrupted: {what}");
+    ExitCode::from(crate::interrupt::EXIT_INTERRUPTED)
+}
+
+/// Rename a command's staged outputs into place, unless a stop came first:
+/// then they are removed (dropped) and the exit status is 130.
+pub fn commit_unless_interrupted(
+    files: Vec<crate::atomic_file::Staged>,
+    what: &str,
+) -> anyhow::Result<Result<(), ExitCode>> {
+    if crate::interrupt::requested() {
+        drop(files);
+        return Ok(Err(interrupted(what)));
+    }
+    crate::atomic_file::commit_all(files)?;
+    Ok(Ok(()))
+}
+
 /// `--readme FILE`: the table between its markers replaced by `replace`
-/// (given the file's text), written atomically.
-pub fn rewrite_readme(
+/// (given the file's text), staged beside the file (renamed into place by
+/// [`commit_unless_interrupted`], with the report).
+pub fn stage_readme(
     md: &Path,
     replace: impl FnOnce(&str) -> anyhow::Result<String>,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<crate::atomic_file::Staged> {
     let ctx = || format!("`--readme` {}", md.display());
     let text = std::fs::read_to_string(md).with_context(ctx)?;
     let new = replace(&text).with_context(ctx)?;
-    crate::atomic_file::write(md, new).with_context(ctx)?;
-    outln!("table written to {}", md.display());
-    Ok(())
+    crate::atomic_file::stage(md, new).with_context(ctx)
 }

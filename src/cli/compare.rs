@@ -8,8 +8,8 @@ use clap::Args;
 
 use super::CLI_FILE;
 use super::common::{
-    BatchArgs, SettleArgs, prepare_report_dir, progress_bar, rewrite_readme, unless_interrupted,
-    worker_pool,
+    BatchArgs, SettleArgs, commit_unless_interrupted, prepare_report_dir, progress_bar,
+    stage_readme, unless_interrupted, worker_pool,
 };
 use super::output::{errln, outln};
 use crate::compare::{self, CompareOptions, Progress, ScenarioComparison};
@@ -91,6 +91,8 @@ pub fn compare_files(a: &CompareArgs) -> anyhow::Result<Vec<PathBuf>> {
 
 /// Run the comparison and return it (used by the command and the tests).
 pub fn run_comparison(a: &CompareArgs) -> anyhow::Result<Vec<ScenarioComparison>> {
+    // Installed first: a stop during start-up is one too.
+    let stop = crate::interrupt::install();
     let settle_tol = a.settle.checked()?;
     let seeds = a.batch.checked_seeds()?;
     let controllers = parse_controllers(a.controllers.as_deref())?;
@@ -105,7 +107,7 @@ pub fn run_comparison(a: &CompareArgs) -> anyhow::Result<Vec<ScenarioComparison>
         seeds,
         settle_tol,
         keep_traces: a.report.is_some(),
-        stop: Some(crate::interrupt::install()),
+        stop: Some(stop),
     };
     let pool = worker_pool(a.batch.threads)?;
     let progress = |p: Progress| match p {
@@ -123,6 +125,29 @@ pub(super) fn cmd_compare(a: &CompareArgs) -> anyhow::Result<ExitCode> {
         Ok(c) => c,
         Err(code) => return Ok(code),
     };
+    let elapsed = t0.elapsed();
+    // Staged first, landing only if no stop came meanwhile (see `validate`).
+    let mut staged = Vec::new();
+    if let Some(dir) = &a.report {
+        let stop = Some(crate::interrupt::install());
+        match unless_interrupted(compare::stage_report(dir, &comparisons, stop))? {
+            Ok(files) => staged.extend(files),
+            Err(code) => return Ok(code),
+        }
+    }
+    if let Some(md) = &a.readme {
+        staged.push(stage_readme(md, |text| {
+            crate::markdown::replace_between(
+                text,
+                compare::TABLE_BEGIN,
+                compare::TABLE_END,
+                &compare::table(&comparisons),
+            )
+        })?);
+    }
+    if let Err(code) = commit_unless_interrupted(staged, "no report written")? {
+        return Ok(code);
+    }
     let runs: u32 = comparisons
         .iter()
         .map(|c| c.seeds * c.rows.len() as u32)
@@ -131,7 +156,7 @@ pub(super) fn cmd_compare(a: &CompareArgs) -> anyhow::Result<ExitCode> {
     outln!(
         "{runs} runs on the {} plant in {:.2} s",
         a.model.name(),
-        t0.elapsed().as_secs_f64()
+        elapsed.as_secs_f64()
     );
     for c in &comparisons {
         for r in &c.rows {
@@ -146,18 +171,10 @@ pub(super) fn cmd_compare(a: &CompareArgs) -> anyhow::Result<ExitCode> {
         }
     }
     if let Some(dir) = &a.report {
-        compare::write_report(dir, &comparisons)?;
         outln!("report written to {}", dir.display());
     }
     if let Some(md) = &a.readme {
-        rewrite_readme(md, |text| {
-            crate::markdown::replace_between(
-                text,
-                compare::TABLE_BEGIN,
-                compare::TABLE_END,
-                &compare::table(&comparisons),
-            )
-        })?;
+        outln!("table written to {}", md.display());
     }
     Ok(ExitCode::SUCCESS)
 }

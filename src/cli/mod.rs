@@ -15,7 +15,6 @@ mod validate;
 use std::path::Path;
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 
 use crate::error::{Checker, ConfigError};
@@ -182,23 +181,8 @@ pub fn scenario_files_of(
     Ok(files)
 }
 
-/// Fail early if a file cannot be created at `path`.
+/// Fail early if a file cannot be created at `path` (see
+/// [`crate::atomic_file::check_writable`]: nothing is created under `path`).
 pub fn check_writable(path: &Path) -> anyhow::Result<()> {
-    if path.is_dir() {
-        bail!("is a directory");
-    }
-    // Outputs go to directories that may not exist yet (`out/` on a fresh clone).
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).context("cannot create its directory")?;
-    }
-    let existed = path.exists();
-    std::fs::OpenOptions::new()
-        .append(true)
-        .create(true)
-        .open(path)
-        .context("cannot be written")?;
-    if !existed {
-        let _ = std::fs::remove_file(path);
-    }
-    Ok(())
+    crate::atomic_file::check_writable(path)
 }

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Args;
 
+use super::common::{commit_unless_interrupted, interrupted};
 use super::output::{out, outln};
 use super::{check_writable, flags};
 use crate::log::{Log, LogSpec};
@@ -130,6 +131,9 @@ pub(super) fn log_stem(p: &Path) -> String {
 }
 
 pub(super) fn cmd_replay(a: &ReplayArgs) -> anyhow::Result<ExitCode> {
+    // Ctrl-C, SIGTERM and SIGHUP: the outputs are staged and land only if no
+    // stop came meanwhile, so a stop leaves neither outputs nor temporaries.
+    crate::interrupt::install();
     let sc = a.input.scenario()?;
     let log = read_log(&a.log, &sc.log)?;
     let out = (!a.no_record).then(|| {
@@ -141,16 +145,26 @@ pub(super) fn cmd_replay(a: &ReplayArgs) -> anyhow::Result<ExitCode> {
         check_writable(p).with_context(|| format!("{}", p.display()))?;
     }
     let model = ReplayModel::from_scenario(&sc);
+    const NOT_WRITTEN: &str = "no recording or CSV written";
     let (report, track) = replay::replay(&model, &log, &a.horizons)?;
+    if crate::interrupt::requested() {
+        return Ok(interrupted(NOT_WRITTEN));
+    }
+    let mut staged = Vec::new();
     if let Some(p) = &out {
         let mut meta = crate::record::scenario_meta(&sc, crate::sim::Model::Dynamic);
         meta.scenario_name = log_stem(&a.log);
         meta.path_points.clear();
-        replay::recording::write(p, &meta, &track)
-            .with_context(|| format!("cannot write the recording {}", p.display()))?;
+        staged.push(
+            replay::recording::stage(p, &meta, &track)
+                .with_context(|| format!("cannot write the recording {}", p.display()))?,
+        );
     }
     if let Some(p) = &a.csv {
-        replay::write_track_csv(p, &track)?;
+        staged.push(replay::stage_track_csv(p, &track)?);
+    }
+    if let Err(code) = commit_unless_interrupted(staged, NOT_WRITTEN)? {
+        return Ok(code);
     }
     if a.json {
         let mut v = serde_json::to_value(&report)?;

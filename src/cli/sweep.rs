@@ -254,6 +254,12 @@ fn cmd_run(a: &SweepRunArgs) -> anyhow::Result<ExitCode> {
     progress.finish();
     let o = outcome?;
     let elapsed = t0.elapsed().as_secs_f64();
+    for p in &o.stale_removed {
+        errln!(
+            "removed {}: a temporary left by a process that is gone",
+            p.display()
+        );
+    }
     if o.resumed > 0 {
         outln!("resumed: {} run(s) already done", o.resumed);
     }
@@ -440,7 +446,7 @@ pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&dir)?;
     let base = crate::scenario::default_scenario_path();
     let file = dir.join("twin.toml");
-    std::fs::write(
+    crate::atomic_file::write(
         &file,
         format!(
             "base = {:?}\nmodels = [\"dynamic\"]\nseeds = {}\n",
@@ -565,7 +571,7 @@ pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
             let n1 = 100.min(runs);
             let n2 = runs.div_ceil(n1);
             let f = dir.join(format!("kin-{runs}.toml"));
-            std::fs::write(
+            crate::atomic_file::write(
                 &f,
                 format!(
                     "base = {:?}\nmodels = [\"kinematic\"]\n[[axis]]\nkey = \"duration\"\nvalues = [10.0]\n[[axis]]\nkey = \"controller.gains.k1\"\nlinspace = [0.5, 3.0, {n1}]\n[[axis]]\nkey = \"controller.gains.k2\"\nlinspace = [0.5, 3.0, {n2}]\n",

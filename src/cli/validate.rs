@@ -7,8 +7,8 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use super::common::{
-    BatchArgs, SettleArgs, prepare_report_dir, progress_bar, rewrite_readme, unless_interrupted,
-    worker_pool,
+    BatchArgs, SettleArgs, commit_unless_interrupted, prepare_report_dir, progress_bar,
+    stage_readme, unless_interrupted, worker_pool,
 };
 use super::output::{errln, outln};
 use crate::record::scenario_meta;
@@ -72,6 +72,8 @@ pub fn validation_set(a: &ValidateArgs) -> anyhow::Result<Vec<Scenario>> {
 pub fn run_validation(a: &ValidateArgs) -> anyhow::Result<Vec<crate::validate::ScenarioReport>> {
     use rayon::prelude::*;
 
+    // Installed first: a stop during start-up is one too.
+    let stop = crate::interrupt::install();
     let settle_tol = a.settle.checked()?;
     let seeds = a.batch.checked_seeds()?;
     let set = validation_set(a)?;
@@ -83,7 +85,7 @@ pub fn run_validation(a: &ValidateArgs) -> anyhow::Result<Vec<crate::validate::S
         seeds,
         keep_traces: a.report.is_some(),
         settle_tol,
-        stop: Some(crate::interrupt::install()),
+        stop: Some(stop),
     };
     let pool = worker_pool(a.batch.threads)?;
     let reports = pool.install(|| {
@@ -105,18 +107,33 @@ pub(super) fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
         Ok(r) => r,
         Err(code) => return Ok(code),
     };
+    // Every output is staged first and lands only if no stop came meanwhile:
+    // a stop during the recordings leaves no report, no table and no
+    // temporary (as a stop during the runs).
+    let mut staged = Vec::new();
+    if let Some(dir) = &a.report {
+        match unless_interrupted(stage_report(dir, &mut reports))? {
+            Ok(files) => staged.extend(files),
+            Err(code) => return Ok(code),
+        }
+    }
+    if let Some(md) = &a.readme {
+        staged.push(stage_readme(md, |text| {
+            crate::validate::replace_table(text, &crate::validate::table(&reports))
+        })?);
+    }
+    if let Err(code) = commit_unless_interrupted(staged, "no report written")? {
+        return Ok(code);
+    }
     outln!("{}", crate::validate::table(&reports));
     for r in &reports {
         outln!("{}", r.explanation);
     }
     if let Some(dir) = &a.report {
-        write_report(dir, &mut reports)?;
         outln!("report written to {}", dir.display());
     }
     if let Some(md) = &a.readme {
-        rewrite_readme(md, |text| {
-            crate::validate::replace_table(text, &crate::validate::table(&reports))
-        })?;
+        outln!("table written to {}", md.display());
     }
     let failures: Vec<_> = reports.iter().flat_map(|r| r.failures.iter()).collect();
     if failures.is_empty() {
@@ -129,20 +146,35 @@ pub(super) fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
     }
 }
 
-fn write_report(dir: &Path, reports: &mut [crate::validate::ScenarioReport]) -> anyhow::Result<()> {
+/// The report's files under their temporary names: one overlay per scenario
+/// (the stop flag is polled after each), `report.json` and `report.md`.
+fn stage_report(
+    dir: &Path,
+    reports: &mut [crate::validate::ScenarioReport],
+) -> anyhow::Result<Vec<crate::atomic_file::Staged>> {
+    let stop = Some(crate::interrupt::install());
+    let mut staged = Vec::new();
     for r in reports.iter_mut() {
+        crate::interrupt::check(stop)?;
         if let Some((kin, twin)) = r.traces.take() {
             let sc = Scenario::load(&r.file)?;
             let meta = scenario_meta(&sc, Model::Dynamic);
             let file = dir.join(format!("{}.rrd", r.scenario));
-            crate::record::write_overlay(&file, &meta, &kin.samples, &twin.samples)
-                .with_context(|| format!("cannot write {}", file.display()))?;
+            staged.push(
+                crate::record::stage_overlay(&file, &meta, &kin.samples, &twin.samples)
+                    .with_context(|| format!("cannot write {}", file.display()))?,
+            );
         }
     }
+    crate::interrupt::check(stop)?;
     let json = serde_json::to_string_pretty(&*reports)?;
-    crate::atomic_file::write(&dir.join("report.json"), json)
-        .context("cannot write report.json")?;
-    crate::atomic_file::write(&dir.join("report.md"), crate::validate::markdown(reports))
-        .context("cannot write report.md")?;
-    Ok(())
+    staged.push(
+        crate::atomic_file::stage(&dir.join("report.json"), json)
+            .context("cannot write report.json")?,
+    );
+    staged.push(
+        crate::atomic_file::stage(&dir.join("report.md"), crate::validate::markdown(reports))
+            .context("cannot write report.md")?,
+    );
+    Ok(staged)
 }

@@ -367,27 +367,27 @@ pub(crate) fn close_stream(rec: RecordingStream) -> anyhow::Result<()> {
     flushed.map_err(|e| anyhow!("cannot flush the recording to the viewer: {e}"))
 }
 
-/// Write a whole recording made from data in memory (an overlay, a replay):
-/// under a temporary name beside `path`, renamed over it once its footer is
-/// written, so that a process killed half way never leaves a truncated `.rrd`
-/// under the final name (see [`crate::atomic_file`]).
-pub(crate) fn write_file(
+/// Write a whole recording made from data in memory (an overlay, a replay)
+/// under a temporary name beside `path` ([`crate::atomic_file::Staged`]):
+/// once its footer is written the returned file syncs it and renames it over
+/// `path` on commit, so that a process killed half way never leaves a
+/// truncated `.rrd` under the final name, and a report's files land together.
+/// On an error, or dropped without a commit, the temporary is removed.
+pub(crate) fn stage_file(
     path: &Path,
     name: &str,
     blueprint: rerun::blueprint::Blueprint,
     rows: impl FnOnce(&RecordingStream) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
-    let temp = crate::atomic_file::temp_name(path);
-    let rec = open_stream(name, &[Sink::File(temp.clone())], blueprint)?;
-    let result = rows(&rec).and_then(|()| close_stream(rec));
-    match result {
-        Ok(()) => std::fs::rename(&temp, path)
-            .with_context(|| format!("cannot rename {} to {}", temp.display(), path.display())),
-        Err(e) => {
-            let _ = std::fs::remove_file(&temp);
-            Err(e)
-        }
-    }
+) -> anyhow::Result<crate::atomic_file::Staged> {
+    // Dropped on an error: the temporary is removed.
+    let staged = crate::atomic_file::Staged::new(path)?;
+    let rec = open_stream(
+        name,
+        &[Sink::File(staged.temp_path().to_path_buf())],
+        blueprint,
+    )?;
+    rows(&rec).and_then(|()| close_stream(rec))?;
+    Ok(staged)
 }
 
 /// One recording of two runs of the same scenario, the kinematic plant and the
@@ -400,9 +400,19 @@ pub fn write_overlay(
     kinematic: &[Sample],
     twin: &[Sample],
 ) -> anyhow::Result<()> {
+    stage_overlay(path, meta, kinematic, twin)?.commit()
+}
+
+/// [`write_overlay`] up to the rename (see [`crate::atomic_file::Staged`]).
+pub fn stage_overlay(
+    path: &Path,
+    meta: &RecordMeta,
+    kinematic: &[Sample],
+    twin: &[Sample],
+) -> anyhow::Result<crate::atomic_file::Staged> {
     validate(meta)?;
     let name = format!("{}-overlay", meta.scenario_name);
-    write_file(path, &name, blueprint::overlay(&name), |rec| {
+    stage_file(path, &name, blueprint::overlay(&name), |rec| {
         write_overlay_rows(rec, meta, kinematic, twin)
     })
 }
@@ -503,13 +513,22 @@ pub fn write_runs_overlay(
     meta: &RecordMeta,
     runs: &[OverlayRun],
 ) -> anyhow::Result<()> {
+    stage_runs_overlay(path, meta, runs)?.commit()
+}
+
+/// [`write_runs_overlay`] up to the rename (see [`crate::atomic_file::Staged`]).
+pub fn stage_runs_overlay(
+    path: &Path,
+    meta: &RecordMeta,
+    runs: &[OverlayRun],
+) -> anyhow::Result<crate::atomic_file::Staged> {
     validate(meta)?;
     let name = format!("{}-compare", meta.scenario_name);
     let names: Vec<&str> = runs.iter().map(|r| r.name).collect();
     let wheels = runs
         .iter()
         .any(|r| r.samples.iter().any(|s| s.wheels.is_some()));
-    write_file(
+    stage_file(
         path,
         &name,
         blueprint::runs_overlay(&name, &names, wheels),

@@ -527,6 +527,11 @@ pub fn default_scenario(asset: &std::path::Path) -> Result<Scenario> {
 
 /// Write the track as CSV: time, the three poses and the errors of both plants.
 pub fn write_track_csv(path: &std::path::Path, tr: &Track) -> Result<()> {
+    stage_track_csv(path, tr)?.commit()
+}
+
+/// [`write_track_csv`] up to the rename (see [`crate::atomic_file::Staged`]).
+pub fn stage_track_csv(path: &std::path::Path, tr: &Track) -> Result<crate::atomic_file::Staged> {
     use std::io::Write as _;
     let mut w = crate::atomic_file::AtomicFile::create(path)?;
     writeln!(
@@ -544,5 +549,5 @@ pub fn write_track_csv(path: &std::path::Path, tr: &Track) -> Result<()> {
             tr.t[i], m.x, m.y, m.psi, a.x, a.y, a.psi, b.x, b.y, b.psi, ea, ha, eb, hb
         )?;
     }
-    w.commit()
+    w.stage()
 }

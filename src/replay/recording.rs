@@ -48,8 +48,17 @@ fn blueprint(title: &str) -> Blueprint {
 
 /// Write the overlay of `track` to `path` (an `.rrd`); `meta` gives the arena and the footprint.
 pub fn write(path: &Path, meta: &RecordMeta, track: &Track) -> anyhow::Result<()> {
+    stage(path, meta, track)?.commit()
+}
+
+/// [`write`] up to the rename (see [`crate::atomic_file::Staged`]).
+pub fn stage(
+    path: &Path,
+    meta: &RecordMeta,
+    track: &Track,
+) -> anyhow::Result<crate::atomic_file::Staged> {
     let name = format!("{}-replay", meta.scenario_name);
-    crate::record::write_file(path, &name, blueprint(&name), |rec| {
+    crate::record::stage_file(path, &name, blueprint(&name), |rec| {
         write_rows(rec, meta, track)
     })
 }

@@ -75,6 +75,9 @@ pub struct JobOutcome {
     pub to_run: u64,
     pub stats: RunStats,
     pub rows: u64,
+    /// Temporaries of this shard's files left by writers that are gone
+    /// (killed with SIGKILL), removed at the start.
+    pub stale_removed: Vec<PathBuf>,
 }
 
 /// The runs of this shard already in `existing`, as a bit set over run indices.
@@ -114,15 +117,41 @@ fn remove_recordings(dir: &Path, shard: Shard) -> anyhow::Result<()> {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let run = name
-            .strip_prefix("run-")
-            .and_then(|r| r.split('-').next())
-            .and_then(|r| r.parse::<u64>().ok());
-        if name.ends_with(".rrd") && run.is_some_and(|r| shard.owns(r)) {
+        if recording_run(&name).is_some_and(|r| shard.owns(r)) {
             remove_if_present(&p)?;
         }
     }
     Ok(())
+}
+
+/// The temporaries (`.NAME.partial-PID`) of this shard's files whose writer
+/// is gone: a job killed with SIGKILL (Slurm's after its grace period, the
+/// kernel's OOM killer) or by a node failure leaves them behind. Only this
+/// shard's names are touched, since other shards (on other nodes, whose PIDs
+/// mean nothing here) write into the same directory; a temporary whose PID is
+/// alive on this node is left alone.
+fn remove_stale_temporaries(files: &Files, shard: Shard) -> anyhow::Result<Vec<PathBuf>> {
+    let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    let ours = [
+        name(&files.complete),
+        name(&files.partial),
+        name(&files.manifest),
+    ];
+    let dir = files.complete.parent().unwrap_or(Path::new("."));
+    let mut removed =
+        crate::atomic_file::remove_stale(dir, |n| ours.iter().any(|o| o.as_deref() == Some(n)))?;
+    removed.extend(crate::atomic_file::remove_stale(&files.recordings, |n| {
+        recording_run(n).is_some_and(|r| shard.owns(r))
+    })?);
+    Ok(removed)
+}
+
+/// The run index of a recording's file name (`run-IIIIII-MODEL.rrd`).
+fn recording_run(name: &str) -> Option<u64> {
+    if !name.ends_with(".rrd") {
+        return None;
+    }
+    name.strip_prefix("run-")?.split('-').next()?.parse().ok()
 }
 
 /// Open earlier results of this job for `--resume`, checking where they come from.
@@ -174,6 +203,7 @@ pub fn run_to_dir(plan: &Plan, o: &JobOptions<'_>) -> anyhow::Result<JobOutcome>
     let schema = Schema::for_plan(plan);
     let total = plan.run_count();
     let shard_runs = o.shard.len(total);
+    let stale_removed = remove_stale_temporaries(&files, o.shard)?;
 
     // What exists already.
     let existing = if !o.resume {
@@ -218,6 +248,7 @@ pub fn run_to_dir(plan: &Plan, o: &JobOptions<'_>) -> anyhow::Result<JobOutcome>
             to_run: 0,
             stats: RunStats::default(),
             rows: resumed,
+            stale_removed,
         });
     }
 
@@ -294,13 +325,7 @@ pub fn run_to_dir(plan: &Plan, o: &JobOptions<'_>) -> anyhow::Result<JobOutcome>
     let complete = !stats.interrupted && rows == shard_runs;
     writer.finish(&[(meta::COMPLETE, complete.to_string())])?;
     let results = if complete {
-        std::fs::rename(&files.partial, &files.complete).with_context(|| {
-            format!(
-                "cannot rename {} to {}",
-                files.partial.display(),
-                files.complete.display()
-            )
-        })?;
+        crate::atomic_file::rename(&files.partial, &files.complete)?;
         files.complete.clone()
     } else {
         files.partial.clone()
@@ -322,5 +347,6 @@ pub fn run_to_dir(plan: &Plan, o: &JobOptions<'_>) -> anyhow::Result<JobOutcome>
         to_run,
         stats,
         rows,
+        stale_removed,
     })
 }

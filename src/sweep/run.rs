@@ -291,7 +291,11 @@ fn record(
     let mut meta = scenario_meta(&sc, id.model);
     meta.scenario_name = format!("{}-run{}", sc.name, id.run);
     let file = recording_path(dir, id.run, id.model);
-    let mut rec = Recorder::create(&meta, &[Sink::File(file.clone())])
+    // Made from the finished run: written under a temporary name and renamed
+    // when complete, as every file (a sweep killed mid-recording leaves no
+    // truncated `.rrd` under the final name).
+    let staged = crate::atomic_file::Staged::new(&file)?;
+    let mut rec = Recorder::create(&meta, &[Sink::File(staged.temp_path().to_path_buf())])
         .with_context(|| format!("cannot record to {}", file.display()))?;
     let tr = &report.trace;
     rec.event(&Event {
@@ -322,5 +326,6 @@ fn record(
         });
     }
     rec.finish()
-        .with_context(|| format!("cannot finish {}", file.display()))
+        .with_context(|| format!("cannot finish {}", file.display()))?;
+    staged.commit()
 }

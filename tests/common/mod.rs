@@ -232,3 +232,24 @@ pub fn wheel_series() -> Vec<String> {
     v.push("loads/caster".into());
     v
 }
+
+/// The names in `dir`, sorted (none if it is missing).
+pub fn file_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// The temporaries of atomic writes (`.NAME.partial-PID`) in `dir`.
+pub fn temporaries(dir: &Path) -> Vec<String> {
+    file_names(dir)
+        .into_iter()
+        .filter(|n| garcia_twin::atomic_file::parse_temp_name(n).is_some())
+        .collect()
+}
