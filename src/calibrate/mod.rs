@@ -241,17 +241,46 @@ impl Problem<'_> {
 }
 
 /// The optimiser's view of a problem: the normalised cost of coordinates z.
-struct Cost<'p, 'a>(&'p Problem<'a>);
+struct Cost<'p, 'a> {
+    pb: &'p Problem<'a>,
+    /// Calls still to come in which a stop gives a failure value, not an error.
+    tolerant_calls: AtomicUsize,
+}
+
+impl<'p, 'a> Cost<'p, 'a> {
+    fn new(pb: &'p Problem<'a>) -> Self {
+        Self::tolerant(pb, 0)
+    }
+
+    /// argmin's Nelder–Mead unwraps the costs of its initial simplex (its
+    /// first `calls` evaluations): a stop during them gives those vertices
+    /// [`FAILED`] without replaying anything, and the first cost after them
+    /// the error that ends the run.
+    fn tolerant(pb: &'p Problem<'a>, calls: usize) -> Self {
+        Self {
+            pb,
+            tolerant_calls: AtomicUsize::new(calls),
+        }
+    }
+}
 
 impl CostFunction for Cost<'_, '_> {
     type Param = Vec<f64>;
     type Output = f64;
 
     fn cost(&self, z: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        let pb = self.0;
+        let pb = self.pb;
+        let tolerant = self
+            .tolerant_calls
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |c| c.checked_sub(1))
+            .is_ok();
         if pb.stopped() {
             // Ends the optimiser's run; `calibrate` reports the stop.
-            return Err(argmin::core::Error::msg("interrupted"));
+            return if tolerant {
+                Ok(FAILED)
+            } else {
+                Err(argmin::core::Error::msg("interrupted"))
+            };
         }
         let (p, excess) = pb.values(z);
         let j = match pb.residuals(&pb.model(&p)) {
@@ -420,7 +449,7 @@ pub fn calibrate(
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-4)
             .map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
-        let res = Executor::new(Cost(&problem), solver)
+        let res = Executor::new(Cost::tolerant(&problem, n + 1), solver)
             .configure(|s| s.max_iters(opts.max_iters))
             .run();
         problem.check_stop()?;
@@ -445,7 +474,7 @@ pub fn calibrate(
             apply: &apply,
             step: 0.1,
         };
-        let start_cost = Cost(&problem).cost(&best);
+        let start_cost = Cost::new(&problem).cost(&best);
         problem.check_stop()?;
         let start_cost = start_cost.map_err(|e| anyhow::anyhow!("{e}"))?;
         // A tight tolerance: weakly seen parameters (a motor behind a
@@ -460,7 +489,7 @@ pub fn calibrate(
         problem.check_stop()?;
         if let Ok(res) = res
             && let Some(b) = res.state().get_best_param()
-            && Cost(&problem).cost(b).is_ok_and(|c| c < start_cost)
+            && Cost::new(&problem).cost(b).is_ok_and(|c| c < start_cost)
         {
             best = b.clone();
         }
@@ -739,4 +768,50 @@ pub fn bench_case(sc: &crate::scenario::Scenario) -> Result<(Log, ReplayModel, V
         parse_keys(&["wheel_radius,wheel_separation,motor.resistance,sensor.latency".to_string()])
             .map_err(anyhow::Error::msg)?;
     Ok((log, ReplayModel::from_scenario(sc), params))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stop while Nelder–Mead evaluates its first simplex ends the run,
+    /// replaying nothing more; an error there instead of a value would be a
+    /// panic (argmin unwraps those costs).
+    #[test]
+    fn a_stop_during_the_first_simplex_ends_the_run_without_a_panic() {
+        static STOP: AtomicBool = AtomicBool::new(true);
+        let asset =
+            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/garcia.toml"));
+        let model = ReplayModel::from_scenario(&crate::replay::default_scenario(asset).unwrap());
+        let params = parse_keys(&["wheel_separation".into()]).unwrap();
+        let problem = Problem {
+            base: &model,
+            params: &params,
+            p0: vec![model.robot.geometry.wheel_separation],
+            prepared: Vec::new(),
+            segments: Vec::new(),
+            heading_weight: 0.1,
+            evaluations: AtomicUsize::new(0),
+            stop: Some(&STOP),
+            j0: 1.0,
+        };
+        let run = |cost: Cost| {
+            let solver: NelderMead<Vec<f64>, f64> = NelderMead::new(vec![vec![0.0], vec![1.0]]);
+            Executor::new(cost, solver)
+                .configure(|s| s.max_iters(10))
+                .run()
+                .map(|_| ())
+        };
+        // Ends (every vertex FAILED: the simplex has converged, or the first
+        // cost after it errs) without a panic, and `calibrate` sees the stop.
+        let _ = run(Cost::tolerant(&problem, 2));
+        assert_eq!(problem.evaluations.load(Ordering::Relaxed), 0);
+        assert!(problem.check_stop().is_err());
+        let untolerant =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(Cost::new(&problem))));
+        assert!(
+            untolerant.is_err(),
+            "argmin no longer unwraps: simplify Cost"
+        );
+    }
 }
