@@ -21,12 +21,16 @@
 //! a flat direction of the scaled Jacobian, or correlated above
 //! [`MAX_CORRELATION`], are reported as not identifiable and keep their
 //! starting values in the output.
+//!
+//! A stop flag ([`Options::stop`], set by Ctrl-C or SIGTERM) is polled at
+//! every cost evaluation: once it is set no further segment is replayed and
+//! [`calibrate`] returns [`crate::interrupt::Interrupted`].
 
 pub mod asset;
 pub mod gauss_newton;
 pub mod params;
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{Result, bail};
@@ -49,7 +53,7 @@ pub const MAX_CORRELATION: f64 = 0.95;
 pub const MAX_RELATIVE_STD: f64 = 0.25;
 
 /// Knobs of a calibration.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Options {
     /// Segment length [s].
     pub horizon: f64,
@@ -57,6 +61,8 @@ pub struct Options {
     pub max_iters: u64,
     /// Most Gauss–Newton iterations after Nelder–Mead (0: none).
     pub gauss_newton_iters: u64,
+    /// Stop flag (Ctrl-C, SIGTERM), polled at every cost evaluation.
+    pub stop: Option<&'static AtomicBool>,
 }
 
 impl Default for Options {
@@ -65,6 +71,7 @@ impl Default for Options {
             horizon: DEFAULT_HORIZON,
             max_iters: 40,
             gauss_newton_iters: 10,
+            stop: None,
         }
     }
 }
@@ -133,6 +140,7 @@ struct Problem<'a> {
     segments: Vec<Segment>,
     heading_weight: f64,
     evaluations: AtomicUsize,
+    stop: Option<&'static AtomicBool>,
     /// Cost at the start, which normalises the optimiser's cost.
     j0: f64,
 }
@@ -151,12 +159,19 @@ impl Problem<'_> {
 
     /// Residuals of every segment in order: (dx, dy, w·dψ) per pose; `None` if the model fails.
     fn residuals(&self, m: &ReplayModel) -> Option<Vec<f64>> {
+        // Stopped: no more replays; the caller sees the flag and gives up.
+        if self.stopped() {
+            return None;
+        }
         self.evaluations.fetch_add(1, Ordering::Relaxed);
         m.robot.validate().ok()?;
         let per: Vec<Option<Vec<f64>>> = self
             .segments
             .par_iter()
             .map(|s| {
+                if self.stopped() {
+                    return None;
+                }
                 let pred =
                     predict_restart(m, &self.prepared[s.log], PlantKind::Twin, s.t0, &s.query)
                         .ok()?;
@@ -174,6 +189,15 @@ impl Problem<'_> {
             out.extend(r?);
         }
         Some(out)
+    }
+
+    fn stopped(&self) -> bool {
+        crate::interrupt::check(self.stop).is_err()
+    }
+
+    /// `Err(Interrupted)` once the stop flag is set.
+    fn check_stop(&self) -> Result<()> {
+        crate::interrupt::check(self.stop).map_err(anyhow::Error::new)
     }
 
     fn mean_square(r: &[f64]) -> f64 {
@@ -217,14 +241,47 @@ impl Problem<'_> {
 }
 
 /// The optimiser's view of a problem: the normalised cost of coordinates z.
-struct Cost<'p, 'a>(&'p Problem<'a>);
+struct Cost<'p, 'a> {
+    pb: &'p Problem<'a>,
+    /// Calls still to come in which a stop gives a failure value, not an error.
+    tolerant_calls: AtomicUsize,
+}
+
+impl<'p, 'a> Cost<'p, 'a> {
+    fn new(pb: &'p Problem<'a>) -> Self {
+        Self::tolerant(pb, 0)
+    }
+
+    /// argmin's Nelder–Mead unwraps the costs of its initial simplex (its
+    /// first `calls` evaluations): a stop during them gives those vertices
+    /// [`FAILED`] without replaying anything, and the first cost after them
+    /// the error that ends the run.
+    fn tolerant(pb: &'p Problem<'a>, calls: usize) -> Self {
+        Self {
+            pb,
+            tolerant_calls: AtomicUsize::new(calls),
+        }
+    }
+}
 
 impl CostFunction for Cost<'_, '_> {
     type Param = Vec<f64>;
     type Output = f64;
 
     fn cost(&self, z: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        let pb = self.0;
+        let pb = self.pb;
+        let tolerant = self
+            .tolerant_calls
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |c| c.checked_sub(1))
+            .is_ok();
+        if pb.stopped() {
+            // Ends the optimiser's run; `calibrate` reports the stop.
+            return if tolerant {
+                Ok(FAILED)
+            } else {
+                Err(argmin::core::Error::msg("interrupted"))
+            };
+        }
         let (p, excess) = pb.values(z);
         let j = match pb.residuals(&pb.model(&p)) {
             Some(r) => Problem::mean_square(&r) / pb.j0,
@@ -368,11 +425,13 @@ pub fn calibrate(
         segments: segs,
         heading_weight: 0.5 * start.robot.geometry.wheel_separation,
         evaluations: AtomicUsize::new(0),
+        stop: opts.stop,
         j0: 1.0,
     };
-    let r_start = problem
-        .residuals(start)
-        .ok_or_else(|| anyhow::anyhow!("the starting model does not run on the logs"))?;
+    let r_start = problem.residuals(start);
+    problem.check_stop()?;
+    let r_start =
+        r_start.ok_or_else(|| anyhow::anyhow!("the starting model does not run on the logs"))?;
     let before = problem.segment_error(&r_start);
     problem.j0 = Problem::mean_square(&r_start).max(1e-300);
 
@@ -390,10 +449,11 @@ pub fn calibrate(
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-4)
             .map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
-        let res = Executor::new(Cost(&problem), solver)
+        let res = Executor::new(Cost::tolerant(&problem, n + 1), solver)
             .configure(|s| s.max_iters(opts.max_iters))
-            .run()
-            .map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
+            .run();
+        problem.check_stop()?;
+        let res = res.map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
         if let Some(b) = res.state().get_best_param() {
             best = b.clone();
         }
@@ -414,9 +474,9 @@ pub fn calibrate(
             apply: &apply,
             step: 0.1,
         };
-        let start_cost = Cost(&problem)
-            .cost(&best)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let start_cost = Cost::new(&problem).cost(&best);
+        problem.check_stop()?;
+        let start_cost = start_cost.map_err(|e| anyhow::anyhow!("{e}"))?;
         // A tight tolerance: weakly seen parameters (a motor behind a
         // speed loop) move little per iteration while the cost barely changes.
         let solver = argmin::solver::gaussnewton::GaussNewton::new()
@@ -426,15 +486,17 @@ pub fn calibrate(
         let res = Executor::new(op, solver)
             .configure(|s| s.param(best.clone()).max_iters(opts.gauss_newton_iters))
             .run();
+        problem.check_stop()?;
         if let Ok(res) = res
             && let Some(b) = res.state().get_best_param()
-            && Cost(&problem).cost(b).is_ok_and(|c| c < start_cost)
+            && Cost::new(&problem).cost(b).is_ok_and(|c| c < start_cost)
         {
             best = b.clone();
         }
     }
     let (fitted, _) = problem.values(&best);
     let analysis = analyse(&problem, &fitted);
+    problem.check_stop()?;
 
     // The output: identifiable parameters fitted, the others at their start.
     let mut out_values = fitted.clone();
@@ -444,9 +506,10 @@ pub fn calibrate(
         }
     }
     let out_model = problem.model(&out_values);
-    let r_after = problem
-        .residuals(&out_model)
-        .ok_or_else(|| anyhow::anyhow!("the calibrated model does not run on the logs"))?;
+    let r_after = problem.residuals(&out_model);
+    problem.check_stop()?;
+    let r_after =
+        r_after.ok_or_else(|| anyhow::anyhow!("the calibrated model does not run on the logs"))?;
     let after = problem.segment_error(&r_after);
     let parameters = params
         .iter()
@@ -705,4 +768,50 @@ pub fn bench_case(sc: &crate::scenario::Scenario) -> Result<(Log, ReplayModel, V
         parse_keys(&["wheel_radius,wheel_separation,motor.resistance,sensor.latency".to_string()])
             .map_err(anyhow::Error::msg)?;
     Ok((log, ReplayModel::from_scenario(sc), params))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stop while Nelder–Mead evaluates its first simplex ends the run,
+    /// replaying nothing more; an error there instead of a value would be a
+    /// panic (argmin unwraps those costs).
+    #[test]
+    fn a_stop_during_the_first_simplex_ends_the_run_without_a_panic() {
+        static STOP: AtomicBool = AtomicBool::new(true);
+        let asset =
+            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/garcia.toml"));
+        let model = ReplayModel::from_scenario(&crate::replay::default_scenario(asset).unwrap());
+        let params = parse_keys(&["wheel_separation".into()]).unwrap();
+        let problem = Problem {
+            base: &model,
+            params: &params,
+            p0: vec![model.robot.geometry.wheel_separation],
+            prepared: Vec::new(),
+            segments: Vec::new(),
+            heading_weight: 0.1,
+            evaluations: AtomicUsize::new(0),
+            stop: Some(&STOP),
+            j0: 1.0,
+        };
+        let run = |cost: Cost| {
+            let solver: NelderMead<Vec<f64>, f64> = NelderMead::new(vec![vec![0.0], vec![1.0]]);
+            Executor::new(cost, solver)
+                .configure(|s| s.max_iters(10))
+                .run()
+                .map(|_| ())
+        };
+        // Ends (every vertex FAILED: the simplex has converged, or the first
+        // cost after it errs) without a panic, and `calibrate` sees the stop.
+        let _ = run(Cost::tolerant(&problem, 2));
+        assert_eq!(problem.evaluations.load(Ordering::Relaxed), 0);
+        assert!(problem.check_stop().is_err());
+        let untolerant =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(Cost::new(&problem))));
+        assert!(
+            untolerant.is_err(),
+            "argmin no longer unwraps: simplify Cost"
+        );
+    }
 }
