@@ -15,16 +15,18 @@
 //! step of a positive parameter, 10 ms of latency, is one unit), bounded by
 //! clamping and a quadratic penalty outside, then Gauss–Newton on the
 //! residuals from its result (kept only if it lowers the cost). At the optimum a central-difference
-//! Jacobian of the residuals gives the covariance s² (JᵀJ)⁻¹ (s² the residual
-//! variance, inflated for the residuals' serial correlation as an AR(1)
-//! process), the standard deviations and the correlation matrix; parameters in
-//! a flat direction of the scaled Jacobian, or correlated above
-//! [`MAX_CORRELATION`], are reported as not identifiable and keep their
-//! starting values in the output.
+//! Jacobian of the residuals gives the standard deviations: the delete-one-segment
+//! jackknife ([`uncertainty`]), which carries the model's misfit, and the
+//! noise-only s² (JᵀJ)⁻¹ (s² the residual variance, inflated for the
+//! residuals' serial correlation as an AR(1) process), which assumes the model
+//! is right, and the correlation matrix; parameters in a flat direction of the
+//! scaled Jacobian, or correlated above [`MAX_CORRELATION`], are reported as
+//! not identifiable and keep their starting values in the output.
 
 pub mod asset;
 pub mod gauss_newton;
 pub mod params;
+pub mod uncertainty;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -95,8 +97,13 @@ pub struct Fitted {
     pub start: f64,
     /// The optimum (reported even if not identifiable).
     pub fitted: f64,
-    /// Standard deviation from the Jacobian at the optimum (`None` if singular).
+    /// Standard deviation: the delete-one-segment jackknife, which carries the
+    /// model's misfit (see `std_method`); `None` if the Jacobian is singular.
     pub std: Option<f64>,
+    /// Standard deviation if the model were right and the residuals noise:
+    /// s² (JᵀJ)⁻¹, AR(1)-inflated (`None` if singular). Too small when the
+    /// replay error is above the noise floor.
+    pub std_noise_only: Option<f64>,
     pub identifiable: bool,
     /// Why not, when not.
     pub reason: Option<String>,
@@ -118,6 +125,15 @@ pub struct Calibration {
     pub noise_floor_m: Option<f64>,
     pub before: SegmentError,
     pub after: SegmentError,
+    /// The replay error the noise does not explain, √(after² − floor²) of the
+    /// RMS position errors [m] (`None` without a noise floor).
+    pub model_error_m: Option<f64>,
+    /// The model error exceeds the noise floor: the standard deviations are
+    /// then dominated by model error, and `std_noise_only` is too small.
+    pub model_error_dominates: bool,
+    /// How `std` was estimated: the jackknife over the segments, or the
+    /// noise-only covariance when the jackknife cannot be formed (and why).
+    pub std_method: String,
     pub parameters: Vec<Fitted>,
     /// Correlation matrix of the fitted parameters, in their order.
     pub correlation: Vec<Vec<Option<f64>>>,
@@ -448,6 +464,13 @@ pub fn calibrate(
         .residuals(&out_model)
         .ok_or_else(|| anyhow::anyhow!("the calibrated model does not run on the logs"))?;
     let after = problem.segment_error(&r_after);
+    let noise_floor_m = {
+        let f: Vec<f64> = logs.iter().filter_map(noise_floor).collect();
+        (!f.is_empty()).then(|| (f.iter().map(|x| x * x).sum::<f64>() / f.len() as f64).sqrt())
+    };
+    // Independent noise and model error add in quadrature.
+    let model_error_m =
+        noise_floor_m.map(|f| (after.rms_position_m.powi(2) - f * f).max(0.0).sqrt());
     let parameters = params
         .iter()
         .enumerate()
@@ -457,6 +480,7 @@ pub fn calibrate(
             start: p0[j],
             fitted: fitted[j],
             std: analysis.std[j],
+            std_noise_only: analysis.std_noise_only[j],
             identifiable: analysis.not_identifiable[j].is_none(),
             reason: analysis.not_identifiable[j].clone(),
             value: out_values[j],
@@ -471,12 +495,12 @@ pub fn calibrate(
         segments: problem.segments.len(),
         samples,
         evaluations: problem.evaluations.load(Ordering::Relaxed),
-        noise_floor_m: {
-            let f: Vec<f64> = logs.iter().filter_map(noise_floor).collect();
-            (!f.is_empty()).then(|| (f.iter().map(|x| x * x).sum::<f64>() / f.len() as f64).sqrt())
-        },
+        noise_floor_m,
         before,
         after,
+        model_error_m,
+        model_error_dominates: model_error_m.zip(noise_floor_m).is_some_and(|(e, f)| e > f),
+        std_method: analysis.method,
         not_identifiable: parameters
             .iter()
             .filter(|p| !p.identifiable)
@@ -491,6 +515,9 @@ pub fn calibrate(
 
 struct Analysis {
     std: Vec<Option<f64>>,
+    std_noise_only: Vec<Option<f64>>,
+    /// [`Calibration::std_method`].
+    method: String,
     correlation: Vec<Vec<Option<f64>>>,
     /// Per parameter: why it is not identifiable, if it is not.
     not_identifiable: Vec<Option<String>>,
@@ -592,12 +619,12 @@ fn analyse(problem: &Problem<'_>, p: &[f64]) -> Analysis {
         .clone()
         .try_inverse()
         .filter(|c| c.iter().all(|v| v.is_finite()));
-    let mut std = vec![None; n];
+    let mut std_noise_only = vec![None; n];
     let mut corr = vec![vec![None; n]; n];
     if let Some(c) = &cov_scaled {
         for i in 0..n {
             if c[(i, i)] > 0.0 {
-                std[i] = Some((inflation * s2 * c[(i, i)]).sqrt() * scale[i]);
+                std_noise_only[i] = Some((inflation * s2 * c[(i, i)]).sqrt() * scale[i]);
             }
         }
         for i in 0..n {
@@ -623,8 +650,44 @@ fn analyse(problem: &Problem<'_>, p: &[f64]) -> Analysis {
             }
         }
     }
+    // The jackknife over the segments, in the scaled coordinates (better
+    // conditioned), each segment's rows as `residuals` lays them out.
+    let mut clusters = Vec::with_capacity(problem.segments.len());
+    let mut off = 0;
+    for seg in &problem.segments {
+        let len = 3 * seg.query.len();
+        clusters.push(off..off + len);
+        off += len;
+    }
+    let jack = if off == m {
+        uncertainty::jackknife(&js, &r0, &clusters)
+    } else {
+        None
+    };
+    let (std, method) = match (&cov_scaled, jack) {
+        (Some(_), Some(v)) => (
+            (0..n)
+                .map(|i| (v[(i, i)] > 0.0).then(|| v[(i, i)].sqrt() * scale[i]))
+                .collect(),
+            format!("jackknife over {} segments", clusters.len()),
+        ),
+        (Some(_), None) => (
+            std_noise_only.clone(),
+            if clusters.len() < 2 {
+                "noise only: one segment, no jackknife (use a shorter --horizon or more logs)"
+                    .to_string()
+            } else {
+                "noise only: without one of the segments the fit is singular \
+                 (that segment alone shows a parameter), no jackknife"
+                    .to_string()
+            },
+        ),
+        (None, _) => (vec![None; n], "none: the Jacobian is singular".to_string()),
+    };
     Analysis {
         std,
+        std_noise_only,
+        method,
         correlation: corr,
         not_identifiable: why,
     }
@@ -653,10 +716,19 @@ impl Calibration {
             s += &format!("; noise floor {:.2} mm", f * 1e3);
         }
         s += "\n";
+        if let (Some(e), true) = (self.model_error_m, self.model_error_dominates) {
+            s += &format!(
+                "  MODEL ERROR ABOVE THE NOISE FLOOR: {:.2} mm of the replay error is not noise; \
+                 the ± are dominated by model error (the noise-only ± are too small)\n",
+                e * 1e3
+            );
+        }
+        s += &format!("  ± : {}; in [ ]: noise only\n", self.std_method);
         for p in &self.parameters {
             let std = p.std.map_or("—".into(), |v| format!("{v:.3e}"));
+            let noise = p.std_noise_only.map_or("—".into(), |v| format!("{v:.3e}"));
             s += &format!(
-                "  {:<34} {:>12.6} → {:>12.6} ± {std} {}",
+                "  {:<34} {:>12.6} → {:>12.6} ± {std} [{noise}] {}",
                 p.key, p.start, p.fitted, p.unit
             );
             if let Some(r) = &p.reason {

@@ -1,0 +1,290 @@
+//! Coverage of calibrate's standard deviations, by simulation.
+//!
+//! `cargo run --release --example calibration_coverage [-- OPTIONS]`
+//!
+//! Makes synthetic robots with the twin itself: the shipped Garcia with its
+//! wheel radii, wheel separation and winding resistance drawn from a seeded
+//! RNG, plus one difference that no fitted key can absorb (`--difference`),
+//! each driven through a shipped calibration schedule with 1 mm position
+//! noise. Each log is calibrated from the nominal asset (the fit's model has
+//! constraint contacts, the nominal centre of mass and gearbox), and the
+//! program counts how often the reported 95 % interval, fitted ± 1.96 std,
+//! holds the robot's true value, per key, for `std` (the jackknife) and for
+//! `std_noise_only`. It prints a Markdown table.
+//!
+//! Options: `--robots N` (50), `--schedule NAME` (umbmark_ccw, a file of
+//! scenarios/calibration/), `--duration S` (the schedule's),
+//! `--difference gear_efficiency|com_z|slip_tyre|none` (gear_efficiency),
+//! `--seed S` (1), and the fit's `--horizon S` (3), `--max-iters N` (0),
+//! `--gauss-newton-iters N` (5).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use garcia_twin::calibrate::{self, Options, parse_keys};
+use garcia_twin::log::{Log, run_rows};
+use garcia_twin::plant::twin::ContactModel;
+use garcia_twin::replay::ReplayModel;
+use garcia_twin::scenario::Scenario;
+use garcia_twin::sim::{self, Model, RunOptions, Trace};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use rand_distr::{Distribution, Normal, Uniform};
+
+/// The keys fitted, in the report's order.
+const KEYS: [&str; 4] = [
+    "geometry.wheel_radius_left",
+    "geometry.wheel_radius_right",
+    "geometry.wheel_separation",
+    "motor.resistance",
+];
+
+struct Args {
+    robots: usize,
+    schedule: String,
+    difference: String,
+    seed: u64,
+    opts: Options,
+    duration: Option<f64>,
+}
+
+fn args() -> Result<Args> {
+    let mut a = Args {
+        robots: 50,
+        schedule: "umbmark_ccw".into(),
+        difference: "gear_efficiency".into(),
+        seed: 1,
+        // Gauss–Newton alone from the nominal asset: the robots differ from it
+        // by a few per cent, where it converges in a few steps, at a third of
+        // the default fit's cost.
+        opts: Options {
+            max_iters: 0,
+            gauss_newton_iters: 5,
+            ..Options::default()
+        },
+        duration: None,
+    };
+    let mut it = std::env::args().skip(1);
+    // Each option takes one value: the loop ends with the arguments.
+    while let Some(flag) = it.next() {
+        let value = it
+            .next()
+            .with_context(|| format!("`{flag}` needs a value"))?;
+        match flag.as_str() {
+            "--robots" => {
+                a.robots = value
+                    .parse()
+                    .ok()
+                    .filter(|&n| n >= 1)
+                    .with_context(|| format!("--robots: a whole number ≥ 1, got {value}"))?
+            }
+            "--schedule" => a.schedule = value,
+            "--difference" => a.difference = value,
+            "--seed" => {
+                a.seed = value
+                    .parse()
+                    .with_context(|| format!("--seed: a whole number ≥ 0, got {value}"))?
+            }
+            "--max-iters" => {
+                a.opts.max_iters = value
+                    .parse()
+                    .with_context(|| format!("--max-iters: a whole number ≥ 0, got {value}"))?
+            }
+            "--gauss-newton-iters" => {
+                a.opts.gauss_newton_iters = value.parse().with_context(|| {
+                    format!("--gauss-newton-iters: a whole number ≥ 0, got {value}")
+                })?
+            }
+            "--horizon" => {
+                a.opts.horizon = value
+                    .parse()
+                    .ok()
+                    .filter(|h: &f64| *h > 0.0)
+                    .with_context(|| format!("--horizon: a positive number, got {value}"))?
+            }
+            "--duration" => {
+                a.duration = Some(
+                    value
+                        .parse()
+                        .ok()
+                        .filter(|d: &f64| *d > 0.0)
+                        .with_context(|| format!("--duration: a positive number, got {value}"))?,
+                )
+            }
+            _ => bail!(
+                "unknown option `{flag}` (--robots, --schedule, --difference, --seed, \
+                 --max-iters, --gauss-newton-iters, --horizon, --duration)"
+            ),
+        }
+    }
+    if !["slip_tyre", "com_z", "gear_efficiency", "none"].contains(&a.difference.as_str()) {
+        bail!(
+            "--difference: one of slip_tyre, com_z, gear_efficiency, none; got {}",
+            a.difference
+        );
+    }
+    Ok(a)
+}
+
+/// One robot's result: per key (fitted − truth, std, std_noise_only).
+struct Fit {
+    rows: Vec<(f64, Option<f64>, Option<f64>)>,
+    model_error_dominates: bool,
+    after_over_floor: f64,
+}
+
+fn main() -> Result<()> {
+    let a = args()?;
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let file = root.join(format!("scenarios/calibration/{}.toml", a.schedule));
+    let nominal = Scenario::load(&file).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    let start = ReplayModel::from_scenario(&nominal);
+    let keys = parse_keys(&[KEYS.join(",")]).map_err(anyhow::Error::msg)?;
+    let t0 = Instant::now();
+    let mut fits = Vec::with_capacity(a.robots);
+    let g = nominal.robot.geometry.clone();
+    for i in 0..a.robots {
+        // Each robot its own stream: robot i is the same whatever --robots is.
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(a.seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
+        let rel =
+            |sd: f64, rng: &mut ChaCha8Rng| 1.0 + Normal::new(0.0, sd).expect("sd > 0").sample(rng);
+        let mut hidden = nominal.clone();
+        let r = &mut hidden.robot;
+        r.geometry.wheel_radius_left = Some(g.wheel_radius * rel(0.01, &mut rng));
+        r.geometry.wheel_radius_right = Some(g.wheel_radius * rel(0.01, &mut rng));
+        r.geometry.wheel_separation = g.wheel_separation * rel(0.02, &mut rng);
+        r.motor.resistance = nominal.robot.motor.resistance * rel(0.15, &mut rng);
+        match a.difference.as_str() {
+            "slip_tyre" => hidden.env.contact_model = ContactModel::SlipTyre,
+            // The centre of mass 1 to 4 cm higher than the asset's.
+            "com_z" => r.inertia.com_z += Uniform::new(0.01, 0.04).expect("range").sample(&mut rng),
+            // A gearbox 10 to 25 % less efficient than the asset's.
+            "gear_efficiency" => {
+                r.motor.gear_efficiency *= Uniform::new(0.75, 0.9).expect("range").sample(&mut rng)
+            }
+            _ => {}
+        }
+        hidden.sensor.noise_xy = 0.001;
+        if let Some(d) = a.duration {
+            hidden.duration = d;
+        }
+        let truth: Vec<f64> = {
+            let m = ReplayModel::from_scenario(&hidden);
+            keys.iter()
+                .map(|k| k.get(&m).expect("every fitted key is set"))
+                .collect()
+        };
+        let mut tr = Trace::default();
+        let opts = RunOptions {
+            seed: Some(a.seed.wrapping_add(100 + i as u64)),
+            ..RunOptions::default()
+        };
+        sim::run(&hidden, Model::Dynamic, opts, &mut tr)
+            .map_err(|e| anyhow::anyhow!("robot {i}: {e}"))?;
+        let log = Log::from_rows(&file, &run_rows(&hidden, &tr.samples));
+        let (cal, _) = calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, a.opts)?;
+        let rows = cal
+            .parameters
+            .iter()
+            .zip(&truth)
+            .map(|(p, t)| (p.fitted - t, p.std, p.std_noise_only))
+            .collect();
+        let after_over_floor = cal
+            .noise_floor_m
+            .map_or(f64::NAN, |f| cal.after.rms_position_m / f);
+        let z: Vec<String> = cal
+            .parameters
+            .iter()
+            .zip(&truth)
+            .map(|(p, t)| {
+                format!(
+                    "{:+.2}% ±{:.2}% [{:.3}%]",
+                    100.0 * (p.fitted / t - 1.0),
+                    100.0 * p.std.unwrap_or(f64::NAN) / t,
+                    100.0 * p.std_noise_only.unwrap_or(f64::NAN) / t
+                )
+            })
+            .collect();
+        eprintln!(
+            "robot {i:>3}: after/floor {after_over_floor:.2}, {}, {} evaluations, {:.1} s: {}",
+            cal.std_method,
+            cal.evaluations,
+            cal.wall_time_s,
+            z.join("; ")
+        );
+        fits.push(Fit {
+            rows,
+            model_error_dominates: cal.model_error_dominates,
+            after_over_floor,
+        });
+    }
+    let wall = t0.elapsed().as_secs_f64();
+
+    println!(
+        "{} robots, schedule `{}`{}, unmodelled difference `{}`, seed {}, 1 mm noise; \
+         fitted: {}; horizon {} s, {} Nelder–Mead + {} Gauss–Newton iterations\n",
+        a.robots,
+        a.schedule,
+        a.duration
+            .map_or(String::new(), |d| format!(" (first {d} s)")),
+        a.difference,
+        a.seed,
+        KEYS.join(", "),
+        a.opts.horizon,
+        a.opts.max_iters,
+        a.opts.gauss_newton_iters
+    );
+    println!(
+        "| key | robots | coverage (std) | coverage (std_noise_only) | median abs(error)/std | median abs(error)/std_noise_only |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (j, key) in KEYS.iter().enumerate() {
+        let (mut cov, mut cov0) = (0usize, 0usize);
+        let (mut z, mut z0) = (Vec::new(), Vec::new());
+        for f in &fits {
+            let (e, s, s0) = f.rows[j];
+            if let Some(s) = s {
+                cov += usize::from(e.abs() <= 1.96 * s);
+                z.push(e.abs() / s);
+            }
+            if let Some(s0) = s0 {
+                cov0 += usize::from(e.abs() <= 1.96 * s0);
+                z0.push(e.abs() / s0);
+            }
+        }
+        let n = fits.len() as f64;
+        println!(
+            "| {key} | {} | {:.0} % | {:.0} % | {:.2} | {:.2} |",
+            fits.len(),
+            100.0 * cov as f64 / n,
+            100.0 * cov0 as f64 / n,
+            median(&mut z),
+            median(&mut z0)
+        );
+    }
+    let flagged = fits.iter().filter(|f| f.model_error_dominates).count();
+    let mut ratio: Vec<f64> = fits.iter().map(|f| f.after_over_floor).collect();
+    println!(
+        "\nreplay error after the fit / noise floor: median {:.2}; model error above the noise \
+         floor in {flagged} of {} fits; {wall:.0} s in all",
+        median(&mut ratio),
+        fits.len()
+    );
+    Ok(())
+}
+
+/// The median (NaN if empty); sorts `v`.
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let k = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[k]
+    } else {
+        0.5 * (v[k - 1] + v[k])
+    }
+}

@@ -1,0 +1,173 @@
+//! Standard deviations that carry the model's misfit: the delete-one-segment
+//! jackknife of the least-squares fit.
+//!
+//! s² (JᵀJ)⁻¹ is the covariance of a fit whose model is right and whose
+//! residuals are noise. A real robot never matches its model: what is left
+//! after the fit is mostly model error, the same in every pose of a segment
+//! (a drift that grows along the open-loop run), and it differs from segment
+//! to segment (a turn pulls the separation one way, an acceleration the
+//! resistance another). The fitted value is then the compromise of the
+//! segments, and how much it moves when one segment is left out is what it
+//! is worth. The jackknife measures that, with no model of the residuals'
+//! correlation within a segment (the segments restart from a measured pose,
+//! so they are nearly independent of one another: the clusters of the
+//! cluster-robust covariance).
+//!
+//! Leaving segment g out, the warm-started refit is one Gauss–Newton step from
+//! the full fit θ̂ on the other segments (exact for a linear model, and the
+//! fit moves little for one segment of many):
+//!
+//!   θ₍₋g₎ − θ̂ = −(A − A_g)⁻¹ (b − b_g) + A⁻¹ b,   A = JᵀJ, b = Jᵀr,
+//!
+//! A_g, b_g segment g's share (the A⁻¹ b term removes what is left of the full
+//! fit's own step, zero at an exact optimum). The covariance is
+//!
+//!   V = (G − 1)/G Σ_g (θ₍₋g₎ − θ̂)(θ₍₋g₎ − θ̂)ᵀ
+//!
+//! over G segments, the CV₃ estimator of MacKinnon, Nielsen & Webb, "Cluster-
+//! robust inference: a guide to empirical practice", J. Econometrics 232
+//! (2023): it equals the cluster-robust sandwich A⁻¹ (Σ_g J_gᵀ ũ_g ũ_gᵀ J_g)
+//! A⁻¹ with the residuals ũ_g = (I − H_gg)⁻¹ r_g of segment g predicted
+//! without it, which is why it is not too small with few segments. It costs
+//! no replay: it reuses the Jacobian the noise-only covariance needs.
+
+use std::ops::Range;
+
+use nalgebra::{DMatrix, DVector};
+
+/// The delete-one-cluster jackknife covariance of a least-squares fit.
+///
+/// `jac` (m × n) is ∂r/∂θ at the fit, `r` (m) the residuals there, and
+/// `clusters` the rows of each cluster (segment), disjoint. `None` when there
+/// are fewer than two clusters, or the fit without one of them is singular
+/// (that segment alone sees a direction: its spread is unknown).
+pub fn jackknife(jac: &DMatrix<f64>, r: &[f64], clusters: &[Range<usize>]) -> Option<DMatrix<f64>> {
+    let (m, n) = jac.shape();
+    let g = clusters.len();
+    if g < 2 || r.len() != m || clusters.iter().any(|c| c.end > m || c.start > c.end) {
+        return None;
+    }
+    let rv = DVector::from_column_slice(r);
+    let a = jac.transpose() * jac;
+    let b = jac.transpose() * &rv;
+    let full_step = a.clone().cholesky()?.solve(&b);
+    let mut v = DMatrix::<f64>::zeros(n, n);
+    for c in clusters {
+        let jg = jac.rows(c.start, c.len());
+        let rg = rv.rows(c.start, c.len());
+        let a_rest = &a - jg.transpose() * jg;
+        let b_rest = &b - jg.transpose() * rg;
+        // θ₍₋g₎ − θ̂ = −(A − A_g)⁻¹ (b − b_g) + A⁻¹ b.
+        let d = full_step.clone() - a_rest.cholesky()?.solve(&b_rest);
+        v += &d * d.transpose();
+    }
+    v *= (g as f64 - 1.0) / g as f64;
+    v.iter().all(|x| x.is_finite()).then_some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_chacha::ChaCha8Rng;
+    use rand_chacha::rand_core::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    /// A straight line y = 1 + 2 t fitted to G clusters of k points, the
+    /// residual convention of calibrate (r = y − ŷ, J = ∂r/∂θ = −X).
+    fn line(g: usize, k: usize) -> (DMatrix<f64>, Vec<Range<usize>>) {
+        let x = DMatrix::from_fn(g * k, 2, |i, j| {
+            let t = i as f64 / (g * k) as f64 + 0.3 * ((i * 7919) % 13) as f64 / 13.0;
+            if j == 0 { 1.0 } else { t }
+        });
+        let clusters = (0..g).map(|c| c * k..(c + 1) * k).collect();
+        (x, clusters)
+    }
+
+    fn lstsq(x: &DMatrix<f64>, y: &DVector<f64>) -> DVector<f64> {
+        (x.transpose() * x)
+            .cholesky()
+            .unwrap()
+            .solve(&(x.transpose() * y))
+    }
+
+    #[test]
+    fn jackknife_of_a_linear_fit_is_the_refits_spread_in_closed_form() {
+        // The one-step formula against G explicit refits without each cluster.
+        let (x, clusters) = line(7, 9);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let noise = Normal::new(0.0, 0.1).unwrap();
+        let y = DVector::from_fn(x.nrows(), |i, _| {
+            1.0 + 2.0 * x[(i, 1)] + noise.sample(&mut rng)
+        });
+        let theta = lstsq(&x, &y);
+        let r: Vec<f64> = (&y - &x * &theta).iter().copied().collect();
+        let got = jackknife(&(-&x), &r, &clusters).unwrap();
+        let g = clusters.len() as f64;
+        let mut want = DMatrix::<f64>::zeros(2, 2);
+        for c in &clusters {
+            let keep: Vec<usize> = (0..x.nrows()).filter(|i| !c.contains(i)).collect();
+            let xs = x.select_rows(&keep);
+            let ys = y.select_rows(&keep);
+            let d = lstsq(&xs, &ys) - &theta;
+            want += &d * d.transpose();
+        }
+        want *= (g - 1.0) / g;
+        assert!(
+            (&got - &want).norm() < 1e-12 * want.norm(),
+            "{got} vs {want}"
+        );
+        // Away from the optimum (a fit one step short) the same spread.
+        let theta_off = &theta + DVector::from_column_slice(&[0.05, -0.1]);
+        let r_off: Vec<f64> = (&y - &x * &theta_off).iter().copied().collect();
+        let off = jackknife(&(-&x), &r_off, &clusters).unwrap();
+        assert!((&off - &want).norm() < 1e-12 * want.norm());
+    }
+
+    #[test]
+    fn jackknife_covers_a_misfit_the_noise_only_covariance_misses() {
+        // Each cluster's line is tilted by its own unmodelled slope (a model
+        // error shared by its points, different between clusters) on top of
+        // white noise: the 95 % interval from s² (XᵀX)⁻¹ is far too narrow,
+        // the jackknife's covers the truth about 95 % of the time.
+        let (x, clusters) = line(12, 40);
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let noise = Normal::new(0.0, 0.01).unwrap();
+        let tilt = Normal::new(0.0, 0.3).unwrap();
+        let trials = 400;
+        let (mut jack, mut naive) = (0, 0);
+        for _ in 0..trials {
+            let slopes: Vec<f64> = clusters.iter().map(|_| tilt.sample(&mut rng)).collect();
+            let y = DVector::from_fn(x.nrows(), |i, _| {
+                let c = i / 40;
+                let t = x[(i, 1)];
+                1.0 + 2.0 * t + slopes[c] * (t - 0.5) + noise.sample(&mut rng)
+            });
+            let theta = lstsq(&x, &y);
+            let res = &y - &x * &theta;
+            let r: Vec<f64> = res.iter().copied().collect();
+            let v = jackknife(&(-&x), &r, &clusters).unwrap();
+            let s2 = res.norm_squared() / (x.nrows() - 2) as f64;
+            let v0 = (x.transpose() * &x).try_inverse().unwrap() * s2;
+            let err = (theta[1] - 2.0).abs();
+            jack += usize::from(err <= 1.96 * v[(1, 1)].sqrt());
+            naive += usize::from(err <= 1.96 * v0[(1, 1)].sqrt());
+        }
+        let (jack, naive) = (jack as f64 / trials as f64, naive as f64 / trials as f64);
+        assert!(jack >= 0.90, "jackknife coverage {jack}");
+        assert!(naive < 0.6, "noise-only coverage {naive}");
+    }
+
+    #[test]
+    fn jackknife_needs_two_clusters_and_every_fit_without_one() {
+        let (x, _) = line(1, 10);
+        let r = vec![0.0; 10];
+        assert!(jackknife(&x, &r, &[0..10]).is_none());
+        // The second cluster alone sees the slope: without it, singular.
+        let mut x2 = x.clone();
+        for i in 0..5 {
+            x2[(i, 1)] = 0.0;
+        }
+        assert!(jackknife(&x2, &r, &[0..5, 5..10]).is_none());
+        assert!(jackknife(&x, &r, &[0..5, 5..10]).is_some());
+    }
+}
