@@ -290,3 +290,56 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
     assert_eq!(a.parameters, b.parameters);
     assert_eq!(a.after, b.after);
 }
+
+#[test]
+fn an_unmodelled_gearbox_widens_the_error_bars_to_cover_the_truth() {
+    // The hidden robot's gearbox is 20 % less efficient than the asset says
+    // (no fitted key is the efficiency), its separation +3 % and its winding
+    // resistance +20 %. The resistance absorbs part of the gearbox: its fit is
+    // off by far more than the noise-only std, which assumes the model is right.
+    let text = format!(
+        "name = \"gearbox\"\nduration = 6.0\n[initial]\nx = 0.0\ny = 0.0\npsi = 0.0\n\
+         [robot]\nasset = {}\nwheel_separation = 0.183134\n[sensor]\nrate_hz = 120.0\nnoise_xy = 0.001\n\
+         [commands]\nrate_hz = 120.0\ntwist = [[0.3, 0.0, 0.0], [0.8, 0.25, 0.9], [2.0, 0.25, -0.9], \
+         [3.2, 0.1, 0.0], [4.0, 0.0, 1.8], [5.0, 0.2, 0.0], [5.6, 0.0, 0.0]]\n",
+        garcia_asset_toml()
+    );
+    let mut sc = load_text("gearbox", &text).unwrap();
+    sc.robot.motor.resistance = 4.8;
+    sc.robot.motor.gear_efficiency *= 0.8;
+    let log = twin_log(&sc, 9);
+    let start = ReplayModel::from_scenario(
+        &replay::default_scenario(&root().join("assets/garcia.toml")).unwrap(),
+    );
+    let keys = parse_keys(&["wheel_separation,motor.resistance".into()]).unwrap();
+    let opts = Options {
+        horizon: 0.75,
+        max_iters: 0,
+        gauss_newton_iters: 4,
+    };
+    let (cal, _) = calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts).unwrap();
+    let report = cal.human();
+    assert!(cal.std_method.starts_with("jackknife"), "{report}");
+    let truth = [0.183134, 4.8];
+    for (p, t) in cal.parameters.iter().zip(truth) {
+        let (s, s0) = (p.std.unwrap(), p.std_noise_only.unwrap());
+        let err = (p.fitted - t).abs();
+        assert!(
+            s > 2.0 * s0,
+            "{}: ± {s} vs noise only ± {s0}\n{report}",
+            p.key
+        );
+        assert!(err <= 1.96 * s, "{}: error {err} vs ± {s}\n{report}", p.key);
+    }
+    let res = &cal.parameters[1];
+    assert!(
+        (res.fitted - 4.8).abs() > 1.96 * res.std_noise_only.unwrap(),
+        "the noise-only interval misses the resistance\n{report}"
+    );
+    // The report says which estimate the ± are and shows both.
+    assert!(
+        report.contains("jackknife over") && report.contains('['),
+        "{report}"
+    );
+    println!("{report}");
+}

@@ -98,7 +98,9 @@ pub struct Fitted {
     /// The optimum (reported even if not identifiable).
     pub fitted: f64,
     /// Standard deviation: the delete-one-segment jackknife, which carries the
-    /// model's misfit (see `std_method`); `None` if the Jacobian is singular.
+    /// model's misfit, scaled by t₍G−1₎(0.975)/1.96 for its G segments so that
+    /// ± 1.96 std is the 95 % interval (see `std_method`); `None` if the
+    /// Jacobian is singular.
     pub std: Option<f64>,
     /// Standard deviation if the model were right and the residuals noise:
     /// s² (JᵀJ)⁻¹, AR(1)-inflated (`None` if singular). Too small when the
@@ -665,12 +667,20 @@ fn analyse(problem: &Problem<'_>, p: &[f64]) -> Analysis {
         None
     };
     let (std, method) = match (&cov_scaled, jack) {
-        (Some(_), Some(v)) => (
-            (0..n)
-                .map(|i| (v[(i, i)] > 0.0).then(|| v[(i, i)].sqrt() * scale[i]))
-                .collect(),
-            format!("jackknife over {} segments", clusters.len()),
-        ),
+        (Some(_), Some(v)) => {
+            // ± 1.96 std is the t interval of the jackknife's G − 1 degrees of freedom.
+            let t = uncertainty::t_975(clusters.len() - 1) / 1.96;
+            (
+                (0..n)
+                    .map(|i| (v[(i, i)] > 0.0).then(|| v[(i, i)].sqrt() * scale[i] * t))
+                    .collect(),
+                format!(
+                    "jackknife over {} segments (× t{}(0.975)/1.96 = {t:.3})",
+                    clusters.len(),
+                    clusters.len() - 1
+                ),
+            )
+        }
         (Some(_), None) => (
             std_noise_only.clone(),
             if clusters.len() < 2 {
@@ -714,6 +724,9 @@ impl Calibration {
         );
         if let Some(f) = self.noise_floor_m {
             s += &format!("; noise floor {:.2} mm", f * 1e3);
+        }
+        if let Some(e) = self.model_error_m {
+            s += &format!("; model error √(after² − floor²) {:.2} mm", e * 1e3);
         }
         s += "\n";
         if let (Some(e), true) = (self.model_error_m, self.model_error_dominates) {

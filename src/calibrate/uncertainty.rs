@@ -30,6 +30,11 @@
 //! A⁻¹ with the residuals ũ_g = (I − H_gg)⁻¹ r_g of segment g predicted
 //! without it, which is why it is not too small with few segments. It costs
 //! no replay: it reuses the Jacobian the noise-only covariance needs.
+//!
+//! With G segments the jackknife's variance has about G − 1 degrees of
+//! freedom, and the 95 % interval is θ̂ ± t₍G−1₎(0.975) σ (the same guide):
+//! calibrate reports σ · t₍G−1₎(0.975) / 1.96 as the standard deviation, so
+//! that ± 1.96 std is that interval ([`t_975`]).
 
 use std::ops::Range;
 
@@ -63,6 +68,28 @@ pub fn jackknife(jac: &DMatrix<f64>, r: &[f64], clusters: &[Range<usize>]) -> Op
     }
     v *= (g as f64 - 1.0) / g as f64;
     v.iter().all(|x| x.is_finite()).then_some(v)
+}
+
+/// The 0.975 quantile of Student's t with `dof` degrees of freedom (≥ 1).
+///
+/// Exact to 3 decimals from a table up to 4 degrees of freedom, then the
+/// Cornish–Fisher expansion about the normal quantile z = 1.95996 to the
+/// third order in 1/ν (Abramowitz & Stegun 26.7.5), within 1e-3 at ν = 5
+/// and closer above.
+pub fn t_975(dof: usize) -> f64 {
+    const TABLE: [f64; 4] = [12.706, 4.303, 3.182, 2.776];
+    if dof == 0 {
+        return f64::INFINITY;
+    }
+    if dof <= TABLE.len() {
+        return TABLE[dof - 1];
+    }
+    let z: f64 = 1.959_963_985;
+    let v = dof as f64;
+    let g1 = (z.powi(3) + z) / 4.0;
+    let g2 = (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / 96.0;
+    let g3 = (3.0 * z.powi(7) + 19.0 * z.powi(5) + 17.0 * z.powi(3) - 15.0 * z) / 384.0;
+    z + g1 / v + g2 / (v * v) + g3 / (v * v * v)
 }
 
 #[cfg(test)]
@@ -128,7 +155,8 @@ mod tests {
         // Each cluster's line is tilted by its own unmodelled slope (a model
         // error shared by its points, different between clusters) on top of
         // white noise: the 95 % interval from s² (XᵀX)⁻¹ is far too narrow,
-        // the jackknife's covers the truth about 95 % of the time.
+        // the jackknife's (with the t quantile of its 11 degrees of freedom)
+        // covers the truth about 95 % of the time.
         let (x, clusters) = line(12, 40);
         let mut rng = ChaCha8Rng::seed_from_u64(17);
         let noise = Normal::new(0.0, 0.01).unwrap();
@@ -145,7 +173,7 @@ mod tests {
             let theta = lstsq(&x, &y);
             let res = &y - &x * &theta;
             let r: Vec<f64> = res.iter().copied().collect();
-            let v = jackknife(&(-&x), &r, &clusters).unwrap();
+            let v = jackknife(&(-&x), &r, &clusters).unwrap() * (t_975(11) / 1.96).powi(2);
             let s2 = res.norm_squared() / (x.nrows() - 2) as f64;
             let v0 = (x.transpose() * &x).try_inverse().unwrap() * s2;
             let err = (theta[1] - 2.0).abs();
@@ -155,6 +183,27 @@ mod tests {
         let (jack, naive) = (jack as f64 / trials as f64, naive as f64 / trials as f64);
         assert!(jack >= 0.90, "jackknife coverage {jack}");
         assert!(naive < 0.6, "noise-only coverage {naive}");
+    }
+
+    #[test]
+    fn t_quantiles_match_the_table() {
+        // Student's t, 0.975 quantile (any statistics table).
+        for (dof, want) in [
+            (1, 12.706),
+            (4, 2.776),
+            (5, 2.571),
+            (6, 2.447),
+            (10, 2.228),
+            (20, 2.086),
+            (60, 2.000),
+        ] {
+            assert!(
+                (t_975(dof) - want).abs() < 2e-3,
+                "{dof}: {} vs {want}",
+                t_975(dof)
+            );
+        }
+        assert!((t_975(100_000) - 1.96).abs() < 1e-3);
     }
 
     #[test]
