@@ -13,10 +13,13 @@
 //! `std_noise_only`. It prints a Markdown table.
 //!
 //! Options: `--robots N` (50), `--schedule NAME` (umbmark_ccw, a file of
-//! scenarios/calibration/), `--duration S` (the schedule's),
+//! scenarios/calibration/), `--duration S` (17.25: half the square),
 //! `--difference gear_efficiency|com_z|slip_tyre|none` (gear_efficiency),
-//! `--seed S` (1), and the fit's `--horizon S` (3), `--max-iters N` (0),
-//! `--gauss-newton-iters N` (5).
+//! `--seed S` (1), and the fit's `--horizon S` (1.5), `--max-iters N` (0),
+//! `--gauss-newton-iters N` (4).
+//!
+//! It also times the jackknife alone on a Jacobian the size of a 60 s log's
+//! (the bench case: 21,600 residuals, 4 parameters, 20 segments).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -57,13 +60,15 @@ fn args() -> Result<Args> {
         seed: 1,
         // Gauss–Newton alone from the nominal asset: the robots differ from it
         // by a few per cent, where it converges in a few steps, at a third of
-        // the default fit's cost.
+        // the default fit's cost; the first half of the square (two sides,
+        // two turns) cut into 1.5 s segments, so that 50 fits take about
+        // 4 min of one core.
         opts: Options {
+            horizon: 1.5,
             max_iters: 0,
-            gauss_newton_iters: 5,
-            ..Options::default()
+            gauss_newton_iters: 4,
         },
-        duration: None,
+        duration: Some(17.25),
     };
     let mut it = std::env::args().skip(1);
     // Each option takes one value: the loop ends with the arguments.
@@ -127,9 +132,11 @@ fn args() -> Result<Args> {
     Ok(a)
 }
 
-/// One robot's result: per key (fitted − truth, std, std_noise_only).
+/// One robot's result: per key (fitted − truth, std, std_noise_only), and
+/// the same for the effective resistance R η₀/η (the gearbox difference).
 struct Fit {
     rows: Vec<(f64, Option<f64>, Option<f64>)>,
+    effective: Option<(f64, Option<f64>, Option<f64>)>,
     model_error_dominates: bool,
     after_over_floor: f64,
 }
@@ -141,6 +148,22 @@ fn main() -> Result<()> {
     let nominal = Scenario::load(&file).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
     let start = ReplayModel::from_scenario(&nominal);
     let keys = parse_keys(&[KEYS.join(",")]).map_err(anyhow::Error::msg)?;
+    {
+        // The estimate's own cost: no replay, linear algebra on the Jacobian.
+        let (m, n, g) = (21_600, 4, 20);
+        let jac = nalgebra::DMatrix::from_fn(m, n, |i, j| {
+            ((i * 31 + j * 17) % 101) as f64 - 50.0 + (i as f64).sin()
+        });
+        let r: Vec<f64> = (0..m).map(|i| (i as f64 * 0.37).cos()).collect();
+        let clusters: Vec<_> = (0..g).map(|c| c * m / g..(c + 1) * m / g).collect();
+        let t = Instant::now();
+        let v = calibrate::uncertainty::jackknife(&jac, &r, &clusters);
+        eprintln!(
+            "jackknife of {m} residuals × {n} parameters over {g} segments: {:.2} ms ({})",
+            t.elapsed().as_secs_f64() * 1e3,
+            if v.is_some() { "formed" } else { "singular" }
+        );
+    }
     let t0 = Instant::now();
     let mut fits = Vec::with_capacity(a.robots);
     let g = nominal.robot.geometry.clone();
@@ -156,13 +179,19 @@ fn main() -> Result<()> {
         r.geometry.wheel_radius_right = Some(g.wheel_radius * rel(0.01, &mut rng));
         r.geometry.wheel_separation = g.wheel_separation * rel(0.02, &mut rng);
         r.motor.resistance = nominal.robot.motor.resistance * rel(0.15, &mut rng);
+        // The wheel torque is η K (V − K ω)/R: a gearbox η instead of the
+        // asset's η₀ drives like a winding resistance R η₀/η, which is what
+        // the fit can see.
+        let mut effective_r = None;
         match a.difference.as_str() {
             "slip_tyre" => hidden.env.contact_model = ContactModel::SlipTyre,
             // The centre of mass 1 to 4 cm higher than the asset's.
             "com_z" => r.inertia.com_z += Uniform::new(0.01, 0.04).expect("range").sample(&mut rng),
             // A gearbox 10 to 25 % less efficient than the asset's.
             "gear_efficiency" => {
-                r.motor.gear_efficiency *= Uniform::new(0.75, 0.9).expect("range").sample(&mut rng)
+                let k = Uniform::new(0.75, 0.9).expect("range").sample(&mut rng);
+                r.motor.gear_efficiency *= k;
+                effective_r = Some(r.motor.resistance / k);
             }
             _ => {}
         }
@@ -191,6 +220,10 @@ fn main() -> Result<()> {
             .zip(&truth)
             .map(|(p, t)| (p.fitted - t, p.std, p.std_noise_only))
             .collect();
+        let effective = effective_r.map(|t| {
+            let p = &cal.parameters[3];
+            (p.fitted - t, p.std, p.std_noise_only)
+        });
         let after_over_floor = cal
             .noise_floor_m
             .map_or(f64::NAN, |f| cal.after.rms_position_m / f);
@@ -216,6 +249,7 @@ fn main() -> Result<()> {
         );
         fits.push(Fit {
             rows,
+            effective,
             model_error_dominates: cal.model_error_dominates,
             after_over_floor,
         });
@@ -240,11 +274,21 @@ fn main() -> Result<()> {
         "| key | robots | coverage (std) | coverage (std_noise_only) | median abs(error)/std | median abs(error)/std_noise_only |"
     );
     println!("|---|---|---|---|---|---|");
-    for (j, key) in KEYS.iter().enumerate() {
+    let rows: Vec<(String, Vec<(f64, Option<f64>, Option<f64>)>)> = KEYS
+        .iter()
+        .enumerate()
+        .map(|(j, k)| (k.to_string(), fits.iter().map(|f| f.rows[j]).collect()))
+        .chain(
+            fits.iter()
+                .map(|f| f.effective)
+                .collect::<Option<Vec<_>>>()
+                .map(|e| ("motor.resistance vs R η₀/η".to_string(), e)),
+        )
+        .collect();
+    for (key, row) in &rows {
         let (mut cov, mut cov0) = (0usize, 0usize);
         let (mut z, mut z0) = (Vec::new(), Vec::new());
-        for f in &fits {
-            let (e, s, s0) = f.rows[j];
+        for &(e, s, s0) in row {
             if let Some(s) = s {
                 cov += usize::from(e.abs() <= 1.96 * s);
                 z.push(e.abs() / s);

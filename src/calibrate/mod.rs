@@ -470,9 +470,7 @@ pub fn calibrate(
         let f: Vec<f64> = logs.iter().filter_map(noise_floor).collect();
         (!f.is_empty()).then(|| (f.iter().map(|x| x * x).sum::<f64>() / f.len() as f64).sqrt())
     };
-    // Independent noise and model error add in quadrature.
-    let model_error_m =
-        noise_floor_m.map(|f| (after.rms_position_m.powi(2) - f * f).max(0.0).sqrt());
+    let model_error_m = noise_floor_m.map(|f| uncertainty::model_error(after.rms_position_m, f));
     let parameters = params
         .iter()
         .enumerate()

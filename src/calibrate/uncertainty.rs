@@ -70,14 +70,21 @@ pub fn jackknife(jac: &DMatrix<f64>, r: &[f64], clusters: &[Range<usize>]) -> Op
     v.iter().all(|x| x.is_finite()).then_some(v)
 }
 
+/// The part of a replay error `after` (RMS position error over the segments
+/// after the fit) that the noise floor `floor` does not explain: independent
+/// noise and model error add in quadrature, √(after² − floor²), 0 below the floor.
+pub fn model_error(after: f64, floor: f64) -> f64 {
+    (after * after - floor * floor).max(0.0).sqrt()
+}
+
 /// The 0.975 quantile of Student's t with `dof` degrees of freedom (≥ 1).
 ///
-/// Exact to 3 decimals from a table up to 4 degrees of freedom, then the
+/// Exact to 3 decimals from a table up to 5 degrees of freedom, then the
 /// Cornish–Fisher expansion about the normal quantile z = 1.95996 to the
-/// third order in 1/ν (Abramowitz & Stegun 26.7.5), within 1e-3 at ν = 5
+/// third order in 1/ν (Abramowitz & Stegun 26.7.5), within 1.3e-3 at ν = 6
 /// and closer above.
 pub fn t_975(dof: usize) -> f64 {
-    const TABLE: [f64; 4] = [12.706, 4.303, 3.182, 2.776];
+    const TABLE: [f64; 5] = [12.706, 4.303, 3.182, 2.776, 2.571];
     if dof == 0 {
         return f64::INFINITY;
     }
@@ -183,6 +190,42 @@ mod tests {
         let (jack, naive) = (jack as f64 / trials as f64, naive as f64 / trials as f64);
         assert!(jack >= 0.90, "jackknife coverage {jack}");
         assert!(naive < 0.6, "noise-only coverage {naive}");
+    }
+
+    #[test]
+    fn model_error_is_what_the_noise_leaves_and_is_flagged_above_the_floor() {
+        assert_eq!(model_error(0.9e-3, 1e-3), 0.0);
+        assert!((model_error(2e-3, 1e-3) - 3f64.sqrt() * 1e-3).abs() < 1e-15);
+        // The report: flagged when the model error exceeds the floor, √2 floor of replay error.
+        let err = |rms: f64| super::super::SegmentError {
+            rms_position_m: rms,
+            rms_heading_rad: 0.0,
+        };
+        let report = |after: f64| {
+            let floor = 1e-3;
+            let e = model_error(after, floor);
+            super::super::Calibration {
+                logs: vec!["a.csv".into()],
+                horizon_s: 3.0,
+                segments: 4,
+                samples: 100,
+                evaluations: 10,
+                noise_floor_m: Some(floor),
+                before: err(5e-3),
+                after: err(after),
+                model_error_m: Some(e),
+                model_error_dominates: e > floor,
+                std_method: "jackknife over 4 segments".into(),
+                parameters: vec![],
+                correlation: vec![],
+                not_identifiable: vec![],
+                wall_time_s: 1.0,
+            }
+            .human()
+        };
+        assert!(report(1.5e-3).contains("MODEL ERROR ABOVE THE NOISE FLOOR: 1.12 mm"));
+        assert!(!report(1.3e-3).contains("MODEL ERROR"));
+        assert!(report(1.3e-3).contains("model error √(after² − floor²) 0.83 mm"));
     }
 
     #[test]
