@@ -132,11 +132,14 @@ fn args() -> Result<Args> {
     Ok(a)
 }
 
+/// One key's result on one robot: (fitted − truth, std, std_noise_only).
+type Row = (f64, Option<f64>, Option<f64>);
+
 /// One robot's result: per key (fitted − truth, std, std_noise_only), and
 /// the same for the effective resistance R η₀/η (the gearbox difference).
 struct Fit {
-    rows: Vec<(f64, Option<f64>, Option<f64>)>,
-    effective: Option<(f64, Option<f64>, Option<f64>)>,
+    rows: Vec<Row>,
+    effective: Option<Row>,
     model_error_dominates: bool,
     after_over_floor: f64,
 }
@@ -274,7 +277,7 @@ fn main() -> Result<()> {
         "| key | robots | coverage (std) | coverage (std_noise_only) | median abs(error)/std | median abs(error)/std_noise_only |"
     );
     println!("|---|---|---|---|---|---|");
-    let rows: Vec<(String, Vec<(f64, Option<f64>, Option<f64>)>)> = KEYS
+    let rows: Vec<(String, Vec<Row>)> = KEYS
         .iter()
         .enumerate()
         .map(|(j, k)| (k.to_string(), fits.iter().map(|f| f.rows[j]).collect()))

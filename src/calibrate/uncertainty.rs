@@ -253,7 +253,8 @@ mod tests {
     fn jackknife_needs_two_clusters_and_every_fit_without_one() {
         let (x, _) = line(1, 10);
         let r = vec![0.0; 10];
-        assert!(jackknife(&x, &r, &[0..10]).is_none());
+        let all = 0..10;
+        assert!(jackknife(&x, &r, std::slice::from_ref(&all)).is_none());
         // The second cluster alone sees the slope: without it, singular.
         let mut x2 = x.clone();
         for i in 0..5 {
