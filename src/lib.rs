@@ -31,3 +31,9 @@ pub mod sim;
 pub mod sweep;
 pub mod trace;
 pub mod validate;
+
+/// The examples of docs/library.md, compiled and run as doctests so that the
+/// chapter stays in step with the API.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/library.md")]
+pub struct LibraryChapter;

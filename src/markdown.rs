@@ -1,5 +1,6 @@
-//! Generated tables between marker comments in a Markdown file (the README's
-//! validation and comparison tables).
+//! Generated tables between marker comments in a Markdown file (the
+//! validation table of docs/validation.md and the comparison table of
+//! docs/controllers.md).
 
 /// Byte range of what lies between `begin` and `end` in `text`.
 fn range(text: &str, begin: &str, end: &str) -> anyhow::Result<std::ops::Range<usize>> {

@@ -1,6 +1,6 @@
 //! Scenario files: a TOML description of one experiment (path, initial
 //! conditions, gains, speed profile, rates, robot, floor, arena, sensor and
-//! the expectations `validate` checks). See the README for every key.
+//! the expectations `validate` checks). See docs/scenarios.md for every key.
 
 use std::path::{Path as FsPath, PathBuf};
 use std::sync::Arc;

@@ -275,13 +275,48 @@ fn flags_in(text: &str) -> std::collections::BTreeSet<String> {
         .collect()
 }
 
-/// The README's synopsis of the command line ("The command line": one entry
-/// per subcommand, continuation lines indented, LOG FLAGS spelt out below)
-/// names exactly the flags each subcommand's `--help` defines.
+/// Every subcommand, as the synopsis and the README's tour name them.
+const COMMANDS: [&str; 10] = [
+    "run",
+    "replay",
+    "calibrate",
+    "validate",
+    "bench",
+    "bench sweep",
+    "compare",
+    "sweep",
+    "sweep merge",
+    "sweep plot",
+];
+
+/// The subcommand a line `garcia-twin CMD [SUB] …` runs (`sweep merge`,
+/// `sweep plot` and `bench sweep` are two words).
+fn command_of(rest: &str) -> String {
+    let mut words = rest.split_whitespace();
+    let cmd = words.next().unwrap().to_string();
+    match (cmd.as_str(), words.next()) {
+        ("sweep", Some(sub @ ("merge" | "plot"))) | ("bench", Some(sub @ "sweep")) => {
+            format!("{cmd} {sub}")
+        }
+        _ => cmd,
+    }
+}
+
+/// The flags `garcia-twin CMD --help` defines.
+fn defined_flags(cmd: &str) -> std::collections::BTreeSet<String> {
+    let help = stdout_of(bin().args(cmd.split(' ')).arg("--help"));
+    let defined = help_flags(&help);
+    assert!(!defined.is_empty() || cmd == "sweep merge", "{cmd}: {help}");
+    defined
+}
+
+/// The synopsis of the command line (docs/cli.md, the first code block: one
+/// entry per subcommand, continuation lines indented, LOG FLAGS spelt out
+/// below) names exactly the flags each subcommand's `--help` defines.
 #[test]
-fn the_readmes_synopsis_names_exactly_the_flags_of_every_subcommand() {
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
-    let section = &readme[readme.find("## The command line").expect("the section")..];
+fn the_cli_chapters_synopsis_names_exactly_the_flags_of_every_subcommand() {
+    let doc = std::fs::read_to_string(root().join("docs/cli.md")).unwrap();
+    let section = &doc[doc.find("# The command line").expect("the chapter's title")..];
     let block = &section[section.find("```\n").unwrap() + 4..];
     let (block, rest) = block.split_at(block.find("```").unwrap());
     let log_flags = rest
@@ -297,51 +332,72 @@ fn the_readmes_synopsis_names_exactly_the_flags_of_every_subcommand() {
     let mut entries: Vec<(String, String)> = Vec::new();
     for line in block.lines() {
         if let Some(rest) = line.strip_prefix("garcia-twin ") {
-            let mut words = rest.split_whitespace();
-            let cmd = words.next().unwrap().to_string();
-            let cmd = match (cmd.as_str(), words.next()) {
-                ("sweep", Some(sub @ ("merge" | "plot"))) | ("bench", Some(sub @ "sweep")) => {
-                    format!("{cmd} {sub}")
-                }
-                _ => cmd,
-            };
-            entries.push((cmd, line.to_string()));
+            entries.push((command_of(rest), line.to_string()));
         } else if line.starts_with(' ') {
             let last = entries.last_mut().expect("a continuation after an entry");
             last.1 += line;
         }
     }
-    let commands = [
-        "run",
-        "replay",
-        "calibrate",
-        "validate",
-        "bench",
-        "bench sweep",
-        "compare",
-        "sweep",
-        "sweep merge",
-        "sweep plot",
-    ];
     let listed: Vec<&str> = entries.iter().map(|e| e.0.as_str()).collect();
-    assert_eq!(listed.len(), commands.len(), "{listed:?}");
-    for cmd in commands {
+    assert_eq!(listed.len(), COMMANDS.len(), "{listed:?}");
+    for cmd in COMMANDS {
         let (_, text) = entries
             .iter()
             .find(|e| e.0 == cmd)
-            .unwrap_or_else(|| panic!("`garcia-twin {cmd}` is not in the README's synopsis"));
+            .unwrap_or_else(|| panic!("`garcia-twin {cmd}` is not in docs/cli.md's synopsis"));
         let mut documented = flags_in(text);
         if text.contains("LOG FLAGS") {
             documented.extend(log_flags.iter().cloned());
         }
-        let help = stdout_of(bin().args(cmd.split(' ')).arg("--help"));
-        let defined = help_flags(&help);
-        assert!(!defined.is_empty() || cmd == "sweep merge", "{cmd}: {help}");
+        let defined = defined_flags(cmd);
         let missing: Vec<_> = defined.difference(&documented).collect();
         let unknown: Vec<_> = documented.difference(&defined).collect();
         assert!(
             missing.is_empty() && unknown.is_empty(),
-            "garcia-twin {cmd}: flags missing from the README: {missing:?}; README flags that do not exist: {unknown:?}"
+            "garcia-twin {cmd}: flags missing from docs/cli.md: {missing:?}; docs/cli.md flags that do not exist: {unknown:?}"
+        );
+    }
+}
+
+/// The README's tour of the commands shows every subcommand, and each of its
+/// examples uses only flags that subcommand has.
+#[test]
+fn the_readmes_tour_shows_every_subcommand_with_flags_it_has() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    // Command lines of the README's code blocks; a line ending in `\`
+    // continues on the next; `#` starts a comment.
+    let mut examples: Vec<(String, String)> = Vec::new();
+    let mut in_block = false;
+    let mut continued = false;
+    for line in readme.lines() {
+        if line.starts_with("```") {
+            in_block = !in_block;
+            continued = false;
+            continue;
+        }
+        if !in_block {
+            continue;
+        }
+        let code = line.split(" #").next().unwrap();
+        if continued {
+            examples.last_mut().unwrap().1 += code;
+        } else if let Some(rest) = code.strip_prefix("garcia-twin ") {
+            examples.push((command_of(rest), code.to_string()));
+        }
+        continued = code.trim_end().ends_with('\\');
+    }
+    for cmd in COMMANDS {
+        assert!(
+            examples.iter().any(|e| e.0 == cmd),
+            "the README's tour has no example of `garcia-twin {cmd}`: {examples:?}"
+        );
+    }
+    for (cmd, line) in &examples {
+        let defined = defined_flags(cmd);
+        let unknown: Vec<_> = flags_in(line).into_iter().filter(|f| !defined.contains(f)).collect();
+        assert!(
+            unknown.is_empty(),
+            "the README's example `{line}` uses flags that `garcia-twin {cmd}` does not have: {unknown:?}"
         );
     }
 }

@@ -1,6 +1,6 @@
 //! `compare`: the maneuvering row against `run --json`, the along-path lag
 //! against the speed-assignment state, the report, determinism, bad input
-//! and the README's generated table.
+//! and the generated table of docs/controllers.md.
 
 mod common;
 
@@ -271,18 +271,19 @@ fn sigterm_stops_compare_without_a_half_written_report() {
     }
 }
 
-/// The README's comparison table is generated: it must be what `compare`
-/// prints for the current code (regenerate with `compare --readme README.md`).
+/// The comparison table of docs/controllers.md is generated: it must be what
+/// `compare` prints for the current code (regenerate with
+/// `compare --readme docs/controllers.md`).
 #[test]
-fn the_readme_table_is_the_current_comparison() {
+fn the_docs_table_is_the_current_comparison() {
     let c = run_comparison(&CompareArgs::new(vec![])).unwrap();
     assert_eq!(c.len(), 7, "the shipped set");
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let doc = std::fs::read_to_string(root().join("docs/controllers.md")).unwrap();
     let current =
-        garcia_twin::markdown::between(&readme, compare::TABLE_BEGIN, compare::TABLE_END).unwrap();
+        garcia_twin::markdown::between(&doc, compare::TABLE_BEGIN, compare::TABLE_END).unwrap();
     assert_eq!(
         current,
         compare::table(&c).trim(),
-        "README.md's comparison table is stale: run `cargo run --release -- compare --readme README.md`"
+        "docs/controllers.md's comparison table is stale: run `cargo run --release -- compare --readme docs/controllers.md`"
     );
 }

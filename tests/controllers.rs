@@ -443,7 +443,7 @@ fn bad_controller_choices_name_the_file_key_and_reason() {
     );
 }
 
-/// The grids the fair defaults were chosen from (README, "Baselines: fair
+/// The grids the fair defaults were chosen from (docs/controllers.md, "Baselines: fair
 /// defaults"): on the continuous kinematic plant and the paper scenario, among
 /// the candidates whose peak |v| and |ω| stay within 110 % of the maneuvering
 /// law's, the one whose settling time is nearest the maneuvering law's.

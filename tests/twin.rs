@@ -746,7 +746,7 @@ fn without_height_the_loads_stay_static_bit_for_bit() {
 fn loads_always_sum_to_the_weight() {
     // The nominal Garcia, a tall one whose friction-limited start would tip it
     // (its loads then alternate between the wheels and the caster: beyond the
-    // planar twin, see the README), and the tall one on ice.
+    // planar twin, see docs/physics.md), and the tall one on ice.
     for (com_z, friction) in [(0.045, 0.8), (0.4, 0.8), (0.4, 0.1)] {
         let mut robot = Robot::garcia();
         robot.inertia.com_z = com_z;

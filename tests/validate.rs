@@ -149,20 +149,21 @@ fn monte_carlo_does_not_depend_on_the_number_of_threads() {
     assert!(one.twin_p95_spread_m.unwrap() > 0.0);
 }
 
-/// The README's validation table is generated: it must be what `validate`
-/// prints for the current code (regenerate with `validate --readme README.md`).
+/// The validation table of docs/validation.md is generated: it must be what
+/// `validate` prints for the current code (regenerate with
+/// `validate --readme docs/validation.md`).
 #[test]
-fn the_readme_table_is_the_current_validation() {
+fn the_docs_table_is_the_current_validation() {
     let reports = run_validation(&args(vec![], false)).unwrap();
     for r in &reports {
         assert!(r.failures.is_empty(), "{}: {:?}", r.scenario, r.failures);
     }
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let doc = std::fs::read_to_string(root().join("docs/validation.md")).unwrap();
     let table = garcia_twin::validate::table(&reports);
     assert_eq!(
-        garcia_twin::validate::current_table(&readme).unwrap(),
+        garcia_twin::validate::current_table(&doc).unwrap(),
         table.trim(),
-        "README.md's table is stale: run `cargo run --release -- validate --readme README.md`"
+        "docs/validation.md's table is stale: run `cargo run --release -- validate --readme docs/validation.md`"
     );
 }
 

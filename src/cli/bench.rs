@@ -1,4 +1,4 @@
-//! `garcia-twin bench`: the speed figures of the README.
+//! `garcia-twin bench`: the speed figures of docs/speed.md.
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -1,6 +1,6 @@
 //! What several subcommands share: argument groups (flattened into their
 //! argument structs), the worker pool, the progress bar, the report directory
-//! and the README table they rewrite.
+//! and the docs table they rewrite.
 
 use std::io::IsTerminal;
 use std::path::Path;
@@ -108,7 +108,8 @@ pub fn unless_interrupted<T>(r: anyhow::Result<T>) -> anyhow::Result<Result<T, E
     }
 }
 
-/// `--readme FILE`: the table between its markers replaced by `replace`
+/// `--readme FILE` (any Markdown file with the markers, e.g. docs/validation.md):
+/// the table between its markers replaced by `replace`
 /// (given the file's text), written atomically.
 pub fn rewrite_readme(
     md: &Path,

@@ -32,7 +32,7 @@ pub struct CompareArgs {
     pub report: Option<PathBuf>,
     #[command(flatten)]
     pub batch: BatchArgs,
-    /// Rewrite the comparison table between the markers in this Markdown file (e.g. README.md).
+    /// Rewrite the comparison table between the markers in this Markdown file (docs/controllers.md).
     #[arg(long, value_name = "FILE")]
     pub readme: Option<PathBuf>,
     #[command(flatten)]

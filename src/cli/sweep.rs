@@ -35,7 +35,7 @@ pub enum SweepAction {
 
 #[derive(Debug, Clone, Args)]
 pub struct SweepRunArgs {
-    /// The sweep file (see sweeps/ and the README).
+    /// The sweep file (see sweeps/ and docs/sweeps.md).
     #[arg(required = true)]
     pub file: Option<PathBuf>,
     /// Output directory [default: out/sweeps/<sweep name>].

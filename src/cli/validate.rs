@@ -27,7 +27,7 @@ pub struct ValidateArgs {
     /// Only the scenarios tagged `fast`.
     #[arg(long)]
     pub fast: bool,
-    /// Rewrite the validation table between the markers in this Markdown file (e.g. README.md).
+    /// Rewrite the validation table between the markers in this Markdown file (docs/validation.md).
     #[arg(long, value_name = "FILE")]
     pub readme: Option<PathBuf>,
     #[command(flatten)]

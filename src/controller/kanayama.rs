@@ -35,7 +35,7 @@
 //! | `k_y` | 1/m² | 4 | lateral error y_e |
 //! | `k_psi` | 1/m | 8 | heading error ψ_e (Kanayama's K_θ) |
 //!
-//! The defaults are the project's "fair" tuning (README, "Baselines").
+//! The defaults are the project's "fair" tuning (docs/controllers.md, "Baselines").
 
 use serde::Deserialize;
 
@@ -54,7 +54,7 @@ pub struct Gains {
 
 impl Gains {
     /// Tuned once on the continuous kinematic plant and the paper scenario
-    /// (README, "Baselines: fair defaults").
+    /// (docs/controllers.md, "Baselines: fair defaults").
     pub const DEFAULT: Gains = Gains {
         k_x: 1.0,
         k_y: 4.0,

@@ -29,7 +29,7 @@
 //! There is no Lyapunov function: `W` and `Ẇ` are NaN. Pure pursuit cuts
 //! corners where the curvature changes: on the path its command is the
 //! curvature of the chord to a point L ahead, not the curvature under the
-//! robot (README, "Baselines", derives the bound for the paper's path).
+//! robot (docs/controllers.md, "Baselines", derives the bound for the paper's path).
 //!
 //! Parameters (`[controller.pure_pursuit]`):
 //!
@@ -40,7 +40,7 @@
 //! | `min_radius` | m | 0.9 (Nav2's `regulated_linear_scaling_min_radius`) | r_min, > 0 |
 //! | `min_speed` | m/s | 0.25 (Nav2's `regulated_linear_scaling_min_speed`) | floor of the regulated speed, ≥ 0 |
 //!
-//! The look-ahead is the project's "fair" tuning (README, "Baselines").
+//! The look-ahead is the project's "fair" tuning (docs/controllers.md, "Baselines").
 
 use nalgebra::Vector2;
 use serde::Deserialize;
@@ -62,7 +62,7 @@ pub struct Params {
 
 impl Params {
     /// Tuned once on the continuous kinematic plant and the paper scenario
-    /// (README, "Baselines: fair defaults"); Nav2's defaults for the regulation.
+    /// (docs/controllers.md, "Baselines: fair defaults"); Nav2's defaults for the regulation.
     pub const DEFAULT: Params = Params {
         lookahead: 0.16,
         regulate: false,

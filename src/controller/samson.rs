@@ -42,7 +42,7 @@
 //! | `k_d` | 1/m² | 4 | lateral error d |
 //! | `k_psi` | 1/m | 3 | heading error ψ̃ |
 //!
-//! The defaults are the project's "fair" tuning (README, "Baselines").
+//! The defaults are the project's "fair" tuning (docs/controllers.md, "Baselines").
 
 use nalgebra::Vector2;
 use serde::Deserialize;
@@ -65,7 +65,7 @@ pub struct Gains {
 
 impl Gains {
     /// Tuned once on the continuous kinematic plant and the paper scenario
-    /// (README, "Baselines: fair defaults").
+    /// (docs/controllers.md, "Baselines: fair defaults").
     pub const DEFAULT: Gains = Gains {
         k_d: 4.0,
         k_psi: 3.0,

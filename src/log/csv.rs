@@ -1,4 +1,4 @@
-//! The CSV log format (the README documents it column by column).
+//! The CSV log format (docs/calibration.md documents it column by column).
 //!
 //! A header row names the columns; their order is free and unknown columns
 //! are ignored. `t` [s] and the measured pose `x, y` [m], `psi` [rad] are

@@ -1,5 +1,5 @@
 //! The sweep file (`sweeps/*.toml`): a base scenario, the axes to vary, the
-//! design, the models and the noise seeds. See the README for every key.
+//! design, the models and the noise seeds. See docs/sweeps.md for every key.
 
 use std::path::{Path, PathBuf};
 

@@ -287,7 +287,7 @@ mod tests {
         0.5 * (lo + hi)
     }
 
-    /// The tip limits the README quotes, from the geometry of the support
+    /// The tip limits docs/physics.md quotes, from the geometry of the support
     /// triangle. A left turn (a_y > 0) moves the centre of pressure right by
     /// a_y h/g along y at the centre of mass's x = c_x; the inner (left)
     /// wheel lifts when it reaches the edge from the right wheel (0, −B/2) to
@@ -323,7 +323,7 @@ mod tests {
                 "{found} vs {braking}"
             );
         }
-        // The README's figures for the Garcia (h = 0.045 m).
+        // docs/physics.md's figures for the Garcia (h = 0.045 m).
         let model = LoadModel::from_robot(&Robot::garcia(), g).unwrap();
         let lateral = lift_off(&model, [0.0, 1.0], 1e3, 0);
         assert!((lateral - 15.2).abs() < 0.05, "{lateral}");

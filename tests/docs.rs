@@ -1,0 +1,161 @@
+//! The documentation: README.md is a front page, docs/ holds the chapters, and
+//! every relative link and figure path resolves from where its file is.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::root;
+
+/// README.md and every Markdown file under docs/ (sorted, relative to the root).
+fn markdown_files() -> Vec<PathBuf> {
+    let mut files = vec![PathBuf::from("README.md")];
+    let mut chapters: Vec<PathBuf> = std::fs::read_dir(root().join("docs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "md"))
+        .map(|p| Path::new("docs").join(p.file_name().unwrap()))
+        .collect();
+    chapters.sort();
+    files.extend(chapters);
+    files
+}
+
+/// The lines of `text` outside fenced code blocks.
+fn prose(text: &str) -> Vec<&str> {
+    let mut in_block = false;
+    text.lines()
+        .filter(|l| {
+            if l.starts_with("```") {
+                in_block = !in_block;
+                return false;
+            }
+            !in_block
+        })
+        .collect()
+}
+
+/// The targets of the Markdown links and images `[text](target)` of `text`,
+/// outside code blocks.
+fn link_targets(text: &str) -> Vec<String> {
+    let mut targets = Vec::new();
+    for line in prose(text) {
+        let mut rest = line;
+        // Each link is bounded by its line, so this ends.
+        while let Some(at) = rest.find("](") {
+            let after = &rest[at + 2..];
+            let Some(end) = after.find(')') else { break };
+            targets.push(after[..end].to_string());
+            rest = &after[end..];
+        }
+    }
+    targets
+}
+
+/// GitHub's anchor of a heading: lower case, punctuation dropped (`-` and `_`
+/// kept), spaces turned into hyphens.
+fn anchor(heading: &str) -> String {
+    heading
+        .trim()
+        .to_lowercase()
+        .chars()
+        .filter(|c| c.is_alphanumeric() || matches!(c, '-' | '_' | ' '))
+        .map(|c| if c == ' ' { '-' } else { c })
+        .collect()
+}
+
+/// The anchors of every heading of a Markdown text.
+fn anchors(text: &str) -> Vec<String> {
+    prose(text)
+        .into_iter()
+        .filter(|l| l.starts_with('#'))
+        .map(|l| anchor(l.trim_start_matches('#')))
+        .collect()
+}
+
+#[test]
+fn anchors_follow_githubs_rule() {
+    assert_eq!(anchor(" Summary keys (`run --json`)"), "summary-keys-run---json");
+    assert_eq!(
+        anchor(" The controller and the paper's errata"),
+        "the-controller-and-the-papers-errata"
+    );
+    assert_eq!(
+        anchor(" Clusters: Slurm and Kubernetes"),
+        "clusters-slurm-and-kubernetes"
+    );
+    assert_eq!(anchor(" `replay`"), "replay");
+}
+
+/// Every relative link and image of README.md and docs/*.md names a file
+/// that exists, seen from the file's own directory, and every `#anchor` a
+/// heading of the file it points into.
+#[test]
+fn every_relative_link_of_the_docs_resolves() {
+    let mut broken = Vec::new();
+    let mut checked = 0;
+    for file in markdown_files() {
+        let text = std::fs::read_to_string(root().join(&file)).unwrap();
+        let dir = file.parent().unwrap();
+        for target in link_targets(&text) {
+            if target.starts_with("http://") || target.starts_with("https://") {
+                continue;
+            }
+            checked += 1;
+            let (path, fragment) = match target.split_once('#') {
+                Some((p, f)) => (p, Some(f)),
+                None => (target.as_str(), None),
+            };
+            let resolved = if path.is_empty() {
+                file.clone()
+            } else {
+                dir.join(path)
+            };
+            let full = root().join(&resolved);
+            if !full.exists() {
+                broken.push(format!("{}: `{target}`: no {}", file.display(), resolved.display()));
+                continue;
+            }
+            if let Some(fragment) = fragment {
+                let target_text = std::fs::read_to_string(&full).unwrap();
+                if !anchors(&target_text).iter().any(|a| a == fragment) {
+                    broken.push(format!(
+                        "{}: `{target}`: no heading of {} has the anchor `#{fragment}`",
+                        file.display(),
+                        resolved.display()
+                    ));
+                }
+            }
+        }
+    }
+    assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
+    assert!(checked > 50, "only {checked} links found: the parser is broken");
+}
+
+/// README.md is a front page (at most 15 kB) that leads to the manual, and
+/// the manual's index leads to every chapter.
+#[test]
+fn the_readme_is_a_front_page_and_the_index_names_every_chapter() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    assert!(
+        readme.len() <= 15_000,
+        "README.md has {} bytes; the manual's text belongs in docs/",
+        readme.len()
+    );
+    for setup in ["cargo run --release", "cargo test --release"] {
+        assert!(readme.contains(&format!("\n{setup} ")), "README.md lost `{setup}`");
+    }
+    assert!(link_targets(&readme).iter().any(|t| t == "docs/README.md"));
+    let index = std::fs::read_to_string(root().join("docs/README.md")).unwrap();
+    let linked = link_targets(&index);
+    for chapter in markdown_files().into_iter().skip(1) {
+        let name = chapter.file_name().unwrap().to_str().unwrap();
+        if name == "README.md" {
+            continue;
+        }
+        assert!(
+            linked.iter().any(|t| t == name),
+            "docs/README.md does not link the chapter {name}"
+        );
+    }
+}
