@@ -394,7 +394,10 @@ fn the_readmes_tour_shows_every_subcommand_with_flags_it_has() {
     }
     for (cmd, line) in &examples {
         let defined = defined_flags(cmd);
-        let unknown: Vec<_> = flags_in(line).into_iter().filter(|f| !defined.contains(f)).collect();
+        let unknown: Vec<_> = flags_in(line)
+            .into_iter()
+            .filter(|f| !defined.contains(f))
+            .collect();
         assert!(
             unknown.is_empty(),
             "the README's example `{line}` uses flags that `garcia-twin {cmd}` does not have: {unknown:?}"

@@ -75,7 +75,10 @@ fn anchors(text: &str) -> Vec<String> {
 
 #[test]
 fn anchors_follow_githubs_rule() {
-    assert_eq!(anchor(" Summary keys (`run --json`)"), "summary-keys-run---json");
+    assert_eq!(
+        anchor(" Summary keys (`run --json`)"),
+        "summary-keys-run---json"
+    );
     assert_eq!(
         anchor(" The controller and the paper's errata"),
         "the-controller-and-the-papers-errata"
@@ -113,7 +116,11 @@ fn every_relative_link_of_the_docs_resolves() {
             };
             let full = root().join(&resolved);
             if !full.exists() {
-                broken.push(format!("{}: `{target}`: no {}", file.display(), resolved.display()));
+                broken.push(format!(
+                    "{}: `{target}`: no {}",
+                    file.display(),
+                    resolved.display()
+                ));
                 continue;
             }
             if let Some(fragment) = fragment {
@@ -129,7 +136,10 @@ fn every_relative_link_of_the_docs_resolves() {
         }
     }
     assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
-    assert!(checked > 50, "only {checked} links found: the parser is broken");
+    assert!(
+        checked > 50,
+        "only {checked} links found: the parser is broken"
+    );
 }
 
 /// README.md is a front page (at most 15 kB) that leads to the manual, and
@@ -143,7 +153,10 @@ fn the_readme_is_a_front_page_and_the_index_names_every_chapter() {
         readme.len()
     );
     for setup in ["cargo run --release", "cargo test --release"] {
-        assert!(readme.contains(&format!("\n{setup} ")), "README.md lost `{setup}`");
+        assert!(
+            readme.contains(&format!("\n{setup} ")),
+            "README.md lost `{setup}`"
+        );
     }
     assert!(link_targets(&readme).iter().any(|t| t == "docs/README.md"));
     let index = std::fs::read_to_string(root().join("docs/README.md")).unwrap();
