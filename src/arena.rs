@@ -8,7 +8,7 @@ use crate::error::{Checker, ConfigError};
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Obstacle {
-    /// A rectangle of `size = [length, width]` [m] centred at `center`, rotated by `angle` [rad].
+    /// A rectangle of `size = [length, width]` \[m\] centred at `center`, rotated by `angle` \[rad\].
     Rectangle {
         center: [f64; 2],
         size: [f64; 2],
@@ -17,7 +17,7 @@ pub enum Obstacle {
     },
     /// A disc.
     Circle { center: [f64; 2], radius: f64 },
-    /// A convex polygon, vertices counter-clockwise [m].
+    /// A convex polygon, vertices counter-clockwise \[m\].
     Polygon { points: Vec<[f64; 2]> },
 }
 

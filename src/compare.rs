@@ -65,7 +65,7 @@ pub struct Metrics {
     pub max_abs_v_m_s: f64,
     pub max_abs_omega_rad_s: f64,
     /// The twin only: motor saturation and wheel slip (fractions), and the
-    /// electrical energy from the battery, ∫ Σ V·I dt [J] (regeneration
+    /// electrical energy from the battery, ∫ Σ V·I dt \[J\] (regeneration
     /// counted negative), read from the run summary's `energy_j`.
     pub wheel_saturation_fraction: Option<f64>,
     pub slip_time_fraction: Option<f64>,

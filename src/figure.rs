@@ -28,7 +28,7 @@ pub fn ensure_font() {
 pub struct Trajectory {
     pub label: String,
     pub color: [u8; 3],
-    /// (x, y) [m].
+    /// (x, y) \[m\].
     pub points: Vec<(f64, f64)>,
 }
 

@@ -2,7 +2,7 @@
 
 use nalgebra::Vector2;
 
-/// A planar pose: position of the axle midpoint P and heading ψ [rad].
+/// A planar pose: position of the axle midpoint P and heading ψ \[rad\].
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Pose {
     pub x: f64,

@@ -4,6 +4,10 @@
 pub mod arena;
 pub mod atomic_file;
 pub mod calibrate;
+// The command line's doc comments are clap's `--help` text, where units in
+// brackets (`[s]`) and placeholders (`out/<scenario>-<model>.rrd`) are plain
+// text: escaping them for rustdoc would print the backslashes in `--help`.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 pub mod cli;
 pub mod compare;
 pub mod controller;

@@ -10,7 +10,7 @@ use crate::plant::DynamicSummary;
 use crate::profile::SpeedProfile;
 use crate::trace::Sample;
 
-/// Default settling tolerance on |Y_r(θ) − P| [m].
+/// Default settling tolerance on |Y_r(θ) − P| \[m\].
 pub const DEFAULT_SETTLE_TOL: f64 = 0.02;
 
 /// The summary of one run (the `--json` object of `run`).

@@ -28,7 +28,7 @@ use crate::trace::ControlSignals;
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CommandSchedule {
-    /// How often the command is sent to the plant [Hz] (the log's row rate).
+    /// How often the command is sent to the plant \[Hz\] (the log's row rate).
     #[serde(default = "default_rate")]
     pub rate_hz: f64,
     /// Wheel-speed set-points `[t, left, right]` [s, rad/s, rad/s].
@@ -132,7 +132,7 @@ impl CommandSchedule {
         }
     }
 
-    /// Time of the last point [s].
+    /// Time of the last point \[s\].
     pub fn end(&self) -> f64 {
         self.points().0.last().map_or(0.0, |p| p[0])
     }

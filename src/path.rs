@@ -79,7 +79,7 @@ pub enum PathSpec {
         #[serde(default)]
         center: [f64; 2],
     },
-    /// An ellipse with semi-axes `a` (along its x) and `b`, rotated by `rotation` [rad].
+    /// An ellipse with semi-axes `a` (along its x) and `b`, rotated by `rotation` \[rad\].
     Ellipse {
         a: f64,
         b: f64,
@@ -88,14 +88,14 @@ pub enum PathSpec {
         #[serde(default)]
         rotation: f64,
     },
-    /// A straight line through `start` with heading `heading` [rad]; θ is arc length [m].
+    /// A straight line through `start` with heading `heading` \[rad\]; θ is arc length \[m\].
     Line {
         #[serde(default)]
         start: [f64; 2],
         #[serde(default)]
         heading: f64,
     },
-    /// A C² cubic spline through `waypoints`, parametrised by chord length [m].
+    /// A C² cubic spline through `waypoints`, parametrised by chord length \[m\].
     Spline {
         waypoints: Vec<[f64; 2]>,
         #[serde(default)]
@@ -230,7 +230,7 @@ pub fn span(path: &dyn Path) -> (f64, f64) {
 }
 
 /// The path's extent: the largest distance between two of its points over
-/// [`span`] (512 samples, so a slight underestimate) [m].
+/// [`span`] (512 samples, so a slight underestimate) \[m\].
 pub fn extent(path: &dyn Path) -> f64 {
     let (lo, hi) = span(path);
     let pts = sample(path, lo, hi, 512);

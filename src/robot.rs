@@ -17,25 +17,25 @@ use crate::error::{Checker, ConfigError, ConfigWarning, parse_toml};
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Geometry {
-    /// Wheel radius r [m] (ros2_controllers `wheel_radius`), of both wheels
+    /// Wheel radius r \[m\] (ros2_controllers `wheel_radius`), of both wheels
     /// unless `wheel_radius_left` / `wheel_radius_right` say otherwise.
     pub wheel_radius: f64,
-    /// Radius of the left wheel [m], if it differs from `wheel_radius`
+    /// Radius of the left wheel \[m\], if it differs from `wheel_radius`
     /// (unequal wheels: UMBmark's diameter ratio E_d = r_R / r_L).
     #[serde(default)]
     pub wheel_radius_left: Option<f64>,
-    /// Radius of the right wheel [m], if it differs from `wheel_radius`.
+    /// Radius of the right wheel \[m\], if it differs from `wheel_radius`.
     #[serde(default)]
     pub wheel_radius_right: Option<f64>,
-    /// Distance B between the wheel contact points [m] (ros2_controllers `wheel_separation`).
+    /// Distance B between the wheel contact points \[m\] (ros2_controllers `wheel_separation`).
     pub wheel_separation: f64,
-    /// Footprint length, nose to tail [m].
+    /// Footprint length, nose to tail \[m\].
     pub length: f64,
-    /// Footprint width, wheels included [m].
+    /// Footprint width, wheels included \[m\].
     pub width: f64,
-    /// Distance from the axle forward to the nose [m].
+    /// Distance from the axle forward to the nose \[m\].
     pub axle_to_nose: f64,
-    /// Chassis height [m] (display only).
+    /// Chassis height \[m\] (display only).
     #[serde(default = "default_height")]
     pub height: f64,
     #[serde(default)]
@@ -47,7 +47,7 @@ fn default_height() -> f64 {
 }
 
 impl Geometry {
-    /// `[left, right]` wheel radii [m]: each wheel's own key, else `wheel_radius`.
+    /// `[left, right]` wheel radii \[m\]: each wheel's own key, else `wheel_radius`.
     pub fn wheel_radii(&self) -> [f64; 2] {
         [
             self.wheel_radius_left.unwrap_or(self.wheel_radius),
@@ -60,16 +60,16 @@ impl Geometry {
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Inertia {
-    /// Total mass [kg].
+    /// Total mass \[kg\].
     pub mass: f64,
     /// Yaw moment of inertia about the centre of mass [kg m²].
     pub yaw_inertia: f64,
-    /// Centre of mass in the body frame, x forward of the axle [m] (negative: behind).
+    /// Centre of mass in the body frame, x forward of the axle \[m\] (negative: behind).
     pub com_x: f64,
-    /// Centre of mass in the body frame, y left of the centre line [m].
+    /// Centre of mass in the body frame, y left of the centre line \[m\].
     #[serde(default)]
     pub com_y: f64,
-    /// Height of the centre of mass above the floor [m]; 0 keeps the wheel
+    /// Height of the centre of mass above the floor \[m\]; 0 keeps the wheel
     /// loads at their static values whatever the acceleration.
     #[serde(default)]
     pub com_z: f64,
@@ -83,7 +83,7 @@ pub struct Inertia {
 pub struct Wheels {
     /// Spin inertia of one wheel about its axle, without the motor [kg m²].
     pub wheel_inertia: f64,
-    /// Caster/skid contact, body-frame x [m] (negative: behind the axle).
+    /// Caster/skid contact, body-frame x \[m\] (negative: behind the axle).
     pub caster_x: f64,
     /// Rolling-resistance coefficient of the caster (force = c · normal load).
     pub caster_rolling_resistance: f64,
@@ -97,9 +97,9 @@ pub struct Wheels {
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Motor {
-    /// Battery voltage, the limit of the commanded voltage [V].
+    /// Battery voltage, the limit of the commanded voltage \[V\].
     pub battery_voltage: f64,
-    /// Winding resistance [Ω].
+    /// Winding resistance \[Ω\].
     pub resistance: f64,
     /// Torque constant k_t [N m/A]; the back-EMF constant k_e [V s/rad] equals it in SI.
     pub torque_constant: f64,
@@ -109,7 +109,7 @@ pub struct Motor {
     pub gear_efficiency: f64,
     /// Rotor inertia, motor side [kg m²]; reflected to the wheel as N² J.
     pub rotor_inertia: f64,
-    /// Optional winding current limit [A].
+    /// Optional winding current limit \[A\].
     #[serde(default)]
     pub current_limit: Option<f64>,
     /// Viscous friction at the wheel [N m s/rad].
@@ -123,7 +123,7 @@ pub struct Motor {
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct WheelSpeedLoop {
-    /// Loop rate [Hz].
+    /// Loop rate \[Hz\].
     #[serde(default = "default_loop_rate")]
     pub rate_hz: f64,
     /// Proportional gain [V per rad/s].
@@ -408,7 +408,7 @@ impl Robot {
         self.wheels.wheel_inertia + self.motor.gear_ratio.powi(2) * self.motor.rotor_inertia
     }
 
-    /// `[left, right]` wheel radii [m] (see [`Geometry::wheel_radii`]).
+    /// `[left, right]` wheel radii \[m\] (see [`Geometry::wheel_radii`]).
     pub fn wheel_radii(&self) -> [f64; 2] {
         self.geometry.wheel_radii()
     }

@@ -89,7 +89,7 @@ pub enum ContinuousWord {
 pub enum ControlRate {
     /// Inside the plant's right-hand side (kinematic plant, RK4).
     Continuous,
-    /// Sampled at this rate [Hz], commands held in between.
+    /// Sampled at this rate \[Hz\], commands held in between.
     Hz(f64),
 }
 

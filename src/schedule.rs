@@ -33,12 +33,12 @@ impl Clock {
         self.dt_ns as f64 * 1e-9
     }
 
-    /// Physics rate [Hz].
+    /// Physics rate \[Hz\].
     pub fn rate_hz(&self) -> f64 {
         NS_PER_S as f64 / self.dt_ns as f64
     }
 
-    /// Time of step k [ns].
+    /// Time of step k \[ns\].
     pub fn t_ns(&self, k: u64) -> i64 {
         k as i64 * self.dt_ns
     }
@@ -95,7 +95,7 @@ impl Ticker {
         next as u64
     }
 
-    /// The task's nominal period [s].
+    /// The task's nominal period \[s\].
     pub fn period(&self) -> f64 {
         1e6 / self.rate_uhz as f64
     }

@@ -15,16 +15,16 @@ use crate::schedule::{Clock, Ticker};
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorConfig {
-    /// Frame rate [Hz] (OptiTrack Flex 13: 120).
+    /// Frame rate \[Hz\] (OptiTrack Flex 13: 120).
     #[serde(default = "default_rate")]
     pub rate_hz: f64,
-    /// Latency between the pose and its measurement reaching the controller [s].
+    /// Latency between the pose and its measurement reaching the controller \[s\].
     #[serde(default)]
     pub latency: f64,
-    /// Standard deviation of the position noise on x and on y [m] (the paper's CPME).
+    /// Standard deviation of the position noise on x and on y \[m\] (the paper's CPME).
     #[serde(default)]
     pub noise_xy: f64,
-    /// Standard deviation of the heading noise [rad].
+    /// Standard deviation of the heading noise \[rad\].
     #[serde(default)]
     pub noise_psi: f64,
 }

@@ -300,7 +300,7 @@ fn warn_on_onset(obs: &mut dyn Observer, t_ns: i64, w: Option<LawWarning>, warne
 /// What sends the plant its commands in the sampled loop: the closed-loop
 /// [`Controller`], or an open-loop schedule (`crate::open_loop`).
 pub trait CommandSource {
-    /// At an update at time `t` [s]: the command from the measured pose (its
+    /// At an update at time `t` \[s\]: the command from the measured pose (its
     /// non-finite values are caught before), with the signals to record
     /// (`truth`, the plant's true pose, only for the record).
     fn update(&mut self, t: f64, measured: Pose, truth: Pose) -> Result<Update, SimError>;

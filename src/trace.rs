@@ -13,15 +13,15 @@ pub struct WheelSignals {
     pub speed: [f64; 2],
     /// Motor torque at the wheel (after the gears) [N m].
     pub torque: [f64; 2],
-    /// Motor terminal voltage [V].
+    /// Motor terminal voltage \[V\].
     pub voltage: [f64; 2],
     /// Longitudinal slip at the contact: chassis point speed along the wheel − r ω [m/s].
     pub slip_longitudinal: [f64; 2],
     /// Lateral slip at the contact: chassis point speed across the wheel [m/s].
     pub slip_lateral: [f64; 2],
-    /// Normal load of each wheel [N].
+    /// Normal load of each wheel \[N\].
     pub normal_load: [f64; 2],
-    /// Normal load of the caster [N].
+    /// Normal load of the caster \[N\].
     pub caster_load: f64,
 }
 
@@ -53,7 +53,7 @@ pub struct ControlSignals {
 pub struct Sample {
     /// Index of this row (controller update, or integration step in continuous mode).
     pub step: u64,
-    /// Simulated time [ns], an integer count so that timelines never drift.
+    /// Simulated time \[ns\], an integer count so that timelines never drift.
     pub t_ns: i64,
     /// True pose of the robot.
     pub pose: Pose,
@@ -102,7 +102,7 @@ pub enum EventKind {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Collision {
     pub t_s: f64,
-    /// A contact point in the world frame [m].
+    /// A contact point in the world frame \[m\].
     pub x: f64,
     pub y: f64,
 }

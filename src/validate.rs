@@ -17,12 +17,12 @@ use crate::sim::{self, Model, RunOptions, Trace};
 /// Deviation between the two plants of one scenario.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct Deviation {
-    /// max and RMS over time of |P_kinematic(t) − P_twin(t)| [m].
+    /// max and RMS over time of |P_kinematic(t) − P_twin(t)| \[m\].
     pub max_position_m: f64,
     pub rms_position_m: f64,
     /// max of that distance once both plants have settled; `None` if either never does.
     pub settled_position_m: Option<f64>,
-    /// Settling time of the twin minus that of the kinematic plant [s].
+    /// Settling time of the twin minus that of the kinematic plant \[s\].
     pub settling_time_diff_s: Option<f64>,
     /// Mean path speed of the twin minus the kinematic one [m/s].
     pub path_speed_diff_m_s: Option<f64>,
@@ -34,10 +34,10 @@ pub struct Deviation {
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct Tube {
     pub seeds: u32,
-    /// 95th percentile of the cross-track distance after settling, pooled over all seeds [m].
+    /// 95th percentile of the cross-track distance after settling, pooled over all seeds \[m\].
     pub kinematic_p95_m: Option<f64>,
     pub twin_p95_m: Option<f64>,
-    /// Spread of the per-seed 95th percentiles (max − min) [m].
+    /// Spread of the per-seed 95th percentiles (max − min) \[m\].
     pub kinematic_p95_spread_m: Option<f64>,
     pub twin_p95_spread_m: Option<f64>,
 }

@@ -40,7 +40,7 @@ use crate::log::Log;
 use crate::replay::{PlantKind, Prepared, ReplayModel, predict_restart};
 pub use params::{PARAMS, Param, parse_keys};
 
-/// Default segment length of the multiple shooting [s].
+/// Default segment length of the multiple shooting \[s\].
 pub const DEFAULT_HORIZON: f64 = 3.0;
 /// Above this |correlation| two parameters are not told apart.
 pub const MAX_CORRELATION: f64 = 0.95;
@@ -51,7 +51,7 @@ pub const MAX_RELATIVE_STD: f64 = 0.25;
 /// Knobs of a calibration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
-    /// Segment length [s].
+    /// Segment length \[s\].
     pub horizon: f64,
     /// Most Nelder–Mead iterations (0: none).
     pub max_iters: u64,
@@ -81,9 +81,9 @@ struct Segment {
 /// Replay error over the segments.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SegmentError {
-    /// RMS of |P_log − P_twin| over every pose of every segment [m].
+    /// RMS of |P_log − P_twin| over every pose of every segment \[m\].
     pub rms_position_m: f64,
-    /// RMS heading error [rad].
+    /// RMS heading error \[rad\].
     pub rms_heading_rad: f64,
 }
 
@@ -114,7 +114,7 @@ pub struct Calibration {
     /// Cost evaluations (each one replays every segment).
     pub evaluations: usize,
     /// Position noise of the logs, from their second differences: the RMS
-    /// position error a perfect model would leave [m] (`None` if unsampled).
+    /// position error a perfect model would leave \[m\] (`None` if unsampled).
     pub noise_floor_m: Option<f64>,
     pub before: SegmentError,
     pub after: SegmentError,
@@ -255,7 +255,7 @@ pub fn noise_floor(log: &Log) -> Option<f64> {
     (n > 0).then(|| (2.0 * sum / n as f64 / 6.0).sqrt())
 }
 
-/// The window over which a cut's steadiness is judged [s]: where the commands
+/// The window over which a cut's steadiness is judged \[s\]: where the commands
 /// have not changed for a while the motion is smooth, and the anchor fit that a
 /// segment is laid onto is at its most precise.
 pub const SETTLE_S: f64 = 0.3;

@@ -243,7 +243,7 @@ pub struct Law {
 }
 
 impl Law {
-    /// `reach` [m]: how far the robot may get past an open path's ends
+    /// `reach` \[m\]: how far the robot may get past an open path's ends
     /// (e.g. max |v_d| × duration).
     pub fn new(config: LawConfig, path: &dyn Path, reach: f64) -> Self {
         let goal_span = match path.domain() {

@@ -82,7 +82,7 @@ impl Default for Params {
 pub struct Goal {
     pub theta: f64,
     pub point: Vector2<f64>,
-    /// Distance from the robot [m].
+    /// Distance from the robot \[m\].
     pub distance: f64,
 }
 
@@ -161,7 +161,7 @@ pub fn regulated_speed(v_d: f64, kappa: f64, min_radius: f64, min_speed: f64) ->
 }
 
 /// Evaluate the law; `st.theta` is the last closest point. `span`: the θ
-/// range a goal search may cover; `reach` [m]: see [`closest::global`].
+/// range a goal search may cover; `reach` \[m\]: see `closest::global`.
 pub fn evaluate(
     path: &dyn Path,
     prm: &Params,

@@ -79,7 +79,7 @@ impl Default for Gains {
 }
 
 /// Evaluate the law; `st.theta` is the last closest point (the search starts
-/// there). `reach` [m]: how far past an open path's ends a re-acquisition looks.
+/// there). `reach` \[m\]: how far past an open path's ends a re-acquisition looks.
 pub fn evaluate(
     path: &dyn Path,
     g: &Gains,

@@ -139,12 +139,12 @@ impl<'a> Cdr<'a> {
     }
 }
 
-/// Yaw (rotation about z, ZYX Euler) of a unit quaternion [rad].
+/// Yaw (rotation about z, ZYX Euler) of a unit quaternion \[rad\].
 pub fn yaw(x: f64, y: f64, z: f64, w: f64) -> f64 {
     wrap_angle((2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z)))
 }
 
-/// A decoded pose message: its header stamp [ns] and the planar pose.
+/// A decoded pose message: its header stamp \[ns\] and the planar pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StampedPose {
     pub stamp_ns: i64,

@@ -1,7 +1,7 @@
 //! The CSV log format (docs/calibration.md documents it column by column).
 //!
 //! A header row names the columns; their order is free and unknown columns
-//! are ignored. `t` [s] and the measured pose `x, y` [m], `psi` [rad] are
+//! are ignored. `t` \[s\] and the measured pose `x, y` \[m\], `psi` \[rad\] are
 //! required, with the commands as wheel set-points `wheel_left, wheel_right`
 //! [rad/s], or `v` [m/s], `omega` [rad/s], or both; `ticks_left, ticks_right`
 //! (integer encoder counts) are optional. Lines starting with `#` are comments;

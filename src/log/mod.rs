@@ -19,7 +19,7 @@ use crate::controller::wheel_speeds;
 use crate::geometry::Pose;
 use crate::plant::PlantCommand;
 
-/// Largest gap allowed between two samples of a series [s] (default of `--max-gap`).
+/// Largest gap allowed between two samples of a series \[s\] (default of `--max-gap`).
 pub const DEFAULT_MAX_GAP: f64 = 1.0;
 
 /// A bad log: which file, where in it, and why.
@@ -42,7 +42,7 @@ impl LogError {
     }
 }
 
-/// A value at a time [s].
+/// A value at a time \[s\].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Timed<T> {
     pub t: f64,
@@ -119,12 +119,12 @@ pub struct LogSpec {
     /// Use the bag's receive (log) times instead of the header stamps.
     #[serde(default)]
     pub receive_time: bool,
-    /// Largest gap between two samples of a series [s] (default 1 s).
+    /// Largest gap between two samples of a series \[s\] (default 1 s).
     pub max_gap: Option<f64>,
     /// The wheel radius the robot's driver uses to turn (v, ω) commands into
-    /// wheel set-points [m] (default: the asset's nominal `wheel_radius`).
+    /// wheel set-points \[m\] (default: the asset's nominal `wheel_radius`).
     pub command_wheel_radius: Option<f64>,
-    /// The wheel separation of that conversion [m] (default: the asset's `wheel_separation`).
+    /// The wheel separation of that conversion \[m\] (default: the asset's `wheel_separation`).
     pub command_wheel_separation: Option<f64>,
     /// How the robot was moving at the log's first pose (overrides a CSV
     /// log's `# start = …` line; default: that line, else `auto`).
@@ -194,7 +194,7 @@ impl Log {
         self.poses.last().map_or(0.0, |p| p.t)
     }
 
-    /// Measured duration [s].
+    /// Measured duration \[s\].
     pub fn duration(&self) -> f64 {
         self.end() - self.start()
     }

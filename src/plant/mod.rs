@@ -58,9 +58,9 @@ pub struct DynamicSummary {
     pub max_contact_iterations: u32,
     /// Steps whose contact solve ran out of iterations (an inexact step; never expected).
     pub contact_iteration_cap_hits: u64,
-    /// Smallest normal load of either wheel over the run [N] (0: a wheel lifted).
+    /// Smallest normal load of either wheel over the run \[N\] (0: a wheel lifted).
     pub min_wheel_load_n: f64,
-    /// The energy books [J]: motor_work − friction_loss − caster_loss −
+    /// The energy books \[J\]: motor_work − friction_loss − caster_loss −
     /// viscous_loss = kinetic_energy_change + energy_residual, the residual
     /// round-off unless the chassis hit the arena (then its collision losses).
     /// ∫ Σ τ_m ω dt, the motors' work at the wheels before the viscous drag

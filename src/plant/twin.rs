@@ -70,7 +70,7 @@ pub enum ContactModel {
 /// The world the twin lives in: everything that is not the robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TwinEnv {
-    /// Physics step [s] (rapier's `dt`), default 1 ms.
+    /// Physics step \[s\] (rapier's `dt`), default 1 ms.
     pub physics_dt: f64,
     /// Wheel–floor friction coefficient μ.
     pub friction: f64,
@@ -293,7 +293,7 @@ impl Twin {
     /// The motors start where they hold that motion: each wheel's speed loop
     /// holds the voltage that drives its wheel, at its rolling speed, with the
     /// force the wheel must push with (the caster's rolling resistance and the
-    /// steady turn's inertial load, shared by the statics of [`steady`]) plus
+    /// steady turn's inertial load, shared by the statics of `steady`) plus
     /// the back-EMF and the viscous drag ([`DcMotor::holding_voltage`]); its
     /// integrator is filled to match. A loop asked for the rolling speeds then
     /// keeps the motion without the transient of integrators that start empty.
@@ -381,7 +381,7 @@ impl Twin {
     }
 
     /// The normal loads of the wheels and the caster in the last step (at
-    /// construction: those of the initial motion) [N].
+    /// construction: those of the initial motion) \[N\].
     pub fn normal_loads(&self) -> NormalLoads {
         self.loads
     }
@@ -394,7 +394,7 @@ impl Twin {
         [self.accel.dot(t), self.accel.dot(t.perp())]
     }
 
-    /// Kinetic energy of the chassis (translation and yaw) and the wheel spins [J].
+    /// Kinetic energy of the chassis (translation and yaw) and the wheel spins \[J\].
     pub fn kinetic_energy(&self) -> f64 {
         let rb = &self.rw.world.bodies[self.rw.chassis];
         let (v, w) = (rb.linvel(), rb.angvel());

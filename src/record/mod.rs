@@ -46,7 +46,7 @@ use writer::{PlantStyle, PlantWriter};
 
 /// Application id of every recording.
 pub const APPLICATION_ID: &str = "garcia-twin";
-/// Default display rate of poses [Hz].
+/// Default display rate of poses \[Hz\].
 pub const DEFAULT_POSE_RATE_HZ: f64 = 60.0;
 /// Samples buffered before a column-wise flush.
 pub const BATCH_ROWS: usize = 4096;
@@ -66,7 +66,7 @@ pub struct RecordMeta {
     pub path_points: Vec<[f64; 2]>,
     pub arena: Arena,
     pub geometry: Geometry,
-    /// Display rate of poses [Hz], default [`DEFAULT_POSE_RATE_HZ`].
+    /// Display rate of poses \[Hz\], default [`DEFAULT_POSE_RATE_HZ`].
     pub pose_rate_hz: f64,
 }
 

@@ -26,7 +26,7 @@ pub struct RecordingSummary {
     pub rows: BTreeMap<String, usize>,
     /// Scalar (first instance) at the latest `sim_time`, per scalar entity.
     pub last_scalar: BTreeMap<String, f64>,
-    /// Latest `sim_time` [ns], per entity.
+    /// Latest `sim_time` \[ns\], per entity.
     pub last_sim_time_ns: BTreeMap<String, i64>,
     /// Timelines that occur in the recording.
     pub timelines: BTreeSet<String>,
@@ -38,7 +38,7 @@ impl RecordingSummary {
         self.rows.get(entity).copied().unwrap_or(0)
     }
 
-    /// Latest `sim_time` over all entities [ns].
+    /// Latest `sim_time` over all entities \[ns\].
     pub fn last_sim_time(&self) -> Option<i64> {
         self.last_sim_time_ns.values().copied().max()
     }

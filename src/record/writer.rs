@@ -20,7 +20,7 @@ pub const SIM_TIME: &str = "sim_time";
 /// Timeline of the controller update index (`Sample::step`).
 pub const STEP: &str = "step";
 
-/// Rate of the trail strip rows [Hz] (capped by the pose rate).
+/// Rate of the trail strip rows \[Hz\] (capped by the pose rate).
 pub const TRAIL_RATE_HZ: f64 = 10.0;
 /// The trail keeps at most this many vertices; beyond, it is thinned by 2.
 pub const TRAIL_MAX_POINTS: usize = 1024;

@@ -40,20 +40,20 @@ use crate::robot::Robot;
 use crate::scenario::Scenario;
 use crate::schedule::Clock;
 
-/// Half width of the local fit that gives an anchor's pose and velocity [s].
+/// Half width of the local fit that gives an anchor's pose and velocity \[s\].
 pub const ANCHOR_HALF_WINDOW: f64 = 0.05;
 /// Below these an anchor counts as standing still [m/s], [rad/s].
 pub const REST_SPEED: f64 = 2e-3;
 pub const REST_YAW_RATE: f64 = 2e-2;
 /// How long a restart inside a log runs on the logged commands before its
-/// restart time [s] (see the module doc). On the twin's own noise-free 8 s log
+/// restart time \[s\] (see the module doc). On the twin's own noise-free 8 s log
 /// of the paper's run (motors at their limits while it converges) the 1 s
 /// windows' errors are 1.27 mm RMS restarted cold, 0.72 mm after 0.2 s of
 /// burn-in, 0.18 mm after 0.5 s and 0.03 mm after 1 s; 2 or 3 s do no better
 /// (0.04–0.06 mm): the speed loop's ±1-tick limit cycle on the encoders keeps
 /// a memory of its phase.
 pub const BURN_IN_S: f64 = 1.0;
-/// Default horizons of `replay` [s].
+/// Default horizons of `replay` \[s\].
 pub const DEFAULT_HORIZONS: [f64; 3] = [1.0, 5.0, 10.0];
 
 /// What a replay is given: the robot, its world, the sensor delay and the
@@ -62,7 +62,7 @@ pub const DEFAULT_HORIZONS: [f64; 3] = [1.0, 5.0, 10.0];
 pub struct ReplayModel {
     pub robot: Robot,
     pub env: TwinEnv,
-    /// Delay of the logged poses behind the robot [s].
+    /// Delay of the logged poses behind the robot \[s\].
     pub latency: f64,
     pub conv: CommandConversion,
 }
@@ -149,7 +149,7 @@ fn start_speeds(log: &Log, t0: f64, v: f64, omega: f64) -> (f64, f64) {
 
 /// Pose, forward speed and yaw rate of the robot at log time `t0`, from a
 /// cubic least-squares fit of the measured poses within ±[`ANCHOR_HALF_WINDOW`]
-/// (the rest thresholds are [`start_speeds`]'s).
+/// (the rest thresholds are `start_speeds`'s).
 pub fn anchor(log: &Log, t0: f64) -> (Pose, f64, f64) {
     let ps = &log.poses;
     let lo = ps.partition_point(|p| p.t < t0 - ANCHOR_HALF_WINDOW);

@@ -5,8 +5,8 @@
 //! |---|---|
 //! | `world/{measured,twin,kinematic}/trail` | the whole track (static) |
 //! | `world/{measured,twin,kinematic}/pose` | the position and a heading arrow over time |
-//! | `plots/position_error/{twin,kinematic}` | \|P_log − P_plant\| [m] |
-//! | `plots/heading_error/{twin,kinematic}` | ψ_log − ψ_plant [rad] |
+//! | `plots/position_error/{twin,kinematic}` | \|P_log − P_plant\| \[m\] |
+//! | `plots/heading_error/{twin,kinematic}` | ψ_log − ψ_plant \[rad\] |
 
 use std::path::Path;
 

@@ -12,7 +12,7 @@
 //!    checks as a file, times the models, times the noise seeds. Every variant
 //!    is validated before anything runs. Run `i` is
 //!    `((variant × models) + model) × seeds + seed`.
-//! 4. [`run`]: runs any subset of a plan's run indices on the current rayon
+//! 4. [`run`](mod@run): runs any subset of a plan's run indices on the current rayon
 //!    pool and hands one [`Row`] per finished run to a sink, in index order,
 //!    batch by batch. Results do not depend on the number of threads or on
 //!    which subset (shard) is run; the stop flag (`crate::interrupt`) ends the
@@ -36,7 +36,7 @@
 //! ```
 //!
 //! The rest writes and reads results: [`results`] (Parquet), [`manifest`],
-//! [`shard`], [`merge`], [`plot`].
+//! [`shard`], [`merge`](mod@merge), [`plot`].
 
 pub mod design;
 pub mod job;

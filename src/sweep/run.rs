@@ -67,7 +67,7 @@ pub struct Row {
     pub summary: Option<Summary>,
     /// Simulated time / wall time of the simulation.
     pub real_time_factor: Option<f64>,
-    /// Wall time of the whole run: building the variant, simulating, summarising [s].
+    /// Wall time of the whole run: building the variant, simulating, summarising \[s\].
     pub wall_s: f64,
 }
 

@@ -120,7 +120,7 @@ pub struct Spec {
     pub axes: Vec<Axis>,
     /// Noise seeds per variant and model: the scenario's seed, seed + 1, …
     pub seeds: u32,
-    /// Settling tolerance of the summaries [m].
+    /// Settling tolerance of the summaries \[m\].
     pub settle_tol: f64,
 }
 

@@ -45,7 +45,7 @@
 //! projected Newton ascent on q, where the directions hold exactly
 //! (s_i⁺ = −ν_i J_i for any ν) and the magnitudes converge to 1e-14.
 
-/// Most Newton iterations of one solve. [`Solution::converged`] is false if
+/// Most Newton iterations of one solve. `Solution::converged` is false if
 /// they were all used (the twin counts such steps: it must not happen).
 pub const MAX_ITERATIONS: u32 = 60;
 /// Relative tolerance on |J_i| = c_i of a sliding wheel.

@@ -24,7 +24,7 @@ use anyhow::{Result, bail};
 
 use crate::robot::Robot;
 
-/// Normal loads of the three floor contacts [N].
+/// Normal loads of the three floor contacts \[N\].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NormalLoads {
     /// `[left, right]` wheel loads.

@@ -22,9 +22,9 @@ use crate::robot::Robot;
 /// One DC gearmotor seen at the wheel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DcMotor {
-    /// Battery voltage, the limit of the terminal voltage [V].
+    /// Battery voltage, the limit of the terminal voltage \[V\].
     pub v_max: f64,
-    /// Winding resistance [Ω].
+    /// Winding resistance \[Ω\].
     pub resistance: f64,
     /// k N: torque constant through the gears [N m/A] = back-EMF constant at the wheel [V s/rad].
     pub k: f64,
@@ -32,7 +32,7 @@ pub struct DcMotor {
     pub eta: f64,
     /// Viscous friction at the wheel [N m s/rad].
     pub viscous: f64,
-    /// Winding current limit [A], if any.
+    /// Winding current limit \[A\], if any.
     pub current_limit: Option<f64>,
 }
 
