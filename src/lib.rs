@@ -4,6 +4,10 @@
 pub mod arena;
 pub mod atomic_file;
 pub mod calibrate;
+// The command line's doc comments are clap's `--help` text, where units in
+// brackets (`[s]`) and placeholders (`out/<scenario>-<model>.rrd`) are plain
+// text: escaping them for rustdoc would print the backslashes in `--help`.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 pub mod cli;
 pub mod compare;
 pub mod controller;
@@ -32,3 +36,9 @@ pub mod sim;
 pub mod sweep;
 pub mod trace;
 pub mod validate;
+
+/// The examples of docs/library.md, compiled and run as doctests so that the
+/// chapter stays in step with the API.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/library.md")]
+pub struct LibraryChapter;

@@ -1,6 +1,6 @@
 //! Scenario files: a TOML description of one experiment (path, initial
 //! conditions, gains, speed profile, rates, robot, floor, arena, sensor and
-//! the expectations `validate` checks). See the README for every key.
+//! the expectations `validate` checks). See docs/scenarios.md for every key.
 
 use std::path::{Path as FsPath, PathBuf};
 use std::sync::Arc;
@@ -89,7 +89,7 @@ pub enum ContinuousWord {
 pub enum ControlRate {
     /// Inside the plant's right-hand side (kinematic plant, RK4).
     Continuous,
-    /// Sampled at this rate [Hz], commands held in between.
+    /// Sampled at this rate \[Hz\], commands held in between.
     Hz(f64),
 }
 

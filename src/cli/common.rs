@@ -1,6 +1,6 @@
 //! What several subcommands share: argument groups (flattened into their
 //! argument structs), the worker pool, the progress bar, the report directory
-//! and the README table they rewrite.
+//! and the docs table they rewrite.
 
 use std::io::IsTerminal;
 use std::path::Path;
@@ -134,7 +134,8 @@ pub fn commit_unless_interrupted(
     Ok(Ok(()))
 }
 
-/// `--readme FILE`: the table between its markers replaced by `replace`
+/// `--readme FILE` (any Markdown file with the markers, e.g. docs/validation.md):
+/// the table between its markers replaced by `replace`
 /// (given the file's text), staged beside the file (renamed into place by
 /// [`commit_unless_interrupted`], with the report).
 pub fn stage_readme(

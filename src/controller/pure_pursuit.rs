@@ -29,7 +29,7 @@
 //! There is no Lyapunov function: `W` and `Ẇ` are NaN. Pure pursuit cuts
 //! corners where the curvature changes: on the path its command is the
 //! curvature of the chord to a point L ahead, not the curvature under the
-//! robot (README, "Baselines", derives the bound for the paper's path).
+//! robot (docs/controllers.md, "Baselines", derives the bound for the paper's path).
 //!
 //! Parameters (`[controller.pure_pursuit]`):
 //!
@@ -40,7 +40,7 @@
 //! | `min_radius` | m | 0.9 (Nav2's `regulated_linear_scaling_min_radius`) | r_min, > 0 |
 //! | `min_speed` | m/s | 0.25 (Nav2's `regulated_linear_scaling_min_speed`) | floor of the regulated speed, ≥ 0 |
 //!
-//! The look-ahead is the project's "fair" tuning (README, "Baselines").
+//! The look-ahead is the project's "fair" tuning (docs/controllers.md, "Baselines").
 
 use nalgebra::Vector2;
 use serde::Deserialize;
@@ -62,7 +62,7 @@ pub struct Params {
 
 impl Params {
     /// Tuned once on the continuous kinematic plant and the paper scenario
-    /// (README, "Baselines: fair defaults"); Nav2's defaults for the regulation.
+    /// (docs/controllers.md, "Baselines: fair defaults"); Nav2's defaults for the regulation.
     pub const DEFAULT: Params = Params {
         lookahead: 0.16,
         regulate: false,
@@ -82,7 +82,7 @@ impl Default for Params {
 pub struct Goal {
     pub theta: f64,
     pub point: Vector2<f64>,
-    /// Distance from the robot [m].
+    /// Distance from the robot \[m\].
     pub distance: f64,
 }
 
@@ -161,7 +161,7 @@ pub fn regulated_speed(v_d: f64, kappa: f64, min_radius: f64, min_speed: f64) ->
 }
 
 /// Evaluate the law; `st.theta` is the last closest point. `span`: the θ
-/// range a goal search may cover; `reach` [m]: see [`closest::global`].
+/// range a goal search may cover; `reach` \[m\]: see `closest::global`.
 pub fn evaluate(
     path: &dyn Path,
     prm: &Params,

@@ -1,5 +1,5 @@
 //! The sweep file (`sweeps/*.toml`): a base scenario, the axes to vary, the
-//! design, the models and the noise seeds. See the README for every key.
+//! design, the models and the noise seeds. See docs/sweeps.md for every key.
 
 use std::path::{Path, PathBuf};
 
@@ -234,7 +234,7 @@ pub struct Spec {
     pub axes: Vec<Axis>,
     /// Noise seeds per variant and model: the scenario's seed, seed + 1, …
     pub seeds: u32,
-    /// Settling tolerance of the summaries [m].
+    /// Settling tolerance of the summaries \[m\].
     pub settle_tol: f64,
 }
 
