@@ -67,6 +67,7 @@ fn args() -> Result<Args> {
             horizon: 1.5,
             max_iters: 0,
             gauss_newton_iters: 4,
+            ..Options::default()
         },
         duration: Some(17.25),
     };

@@ -401,6 +401,7 @@ fn an_unmodelled_gearbox_widens_the_error_bars_to_cover_the_truth() {
         horizon: 0.75,
         max_iters: 0,
         gauss_newton_iters: 4,
+        ..Options::default()
     };
     let (cal, _) = calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts).unwrap();
     let report = cal.human();
