@@ -79,12 +79,13 @@ pub fn readable_numbers(text: &str) -> String {
                 j += 1;
             }
             let next_is_word = j < b.len() && (b[j].is_ascii_alphabetic() || b[j] == b'_');
-            if digits > 15 && !next_is_word {
-                if let Ok(v) = text[start..j].parse::<f64>() {
-                    out.push_str(&text[copied..start]);
-                    out.push_str(&fmt_value(v));
-                    copied = j;
-                }
+            if digits > 15
+                && !next_is_word
+                && let Ok(v) = text[start..j].parse::<f64>()
+            {
+                out.push_str(&text[copied..start]);
+                out.push_str(&fmt_value(v));
+                copied = j;
             }
             i = j;
         } else {
