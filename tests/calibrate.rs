@@ -290,3 +290,109 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
     assert_eq!(a.parameters, b.parameters);
     assert_eq!(a.after, b.after);
 }
+
+#[test]
+fn calibrate_input_checks_name_the_file_and_the_shortest_horizon() {
+    let dir = scratch("cal-inputs");
+    // Before: "1 measured poses in the segments: too few", no file named.
+    let two = dir.join("two.csv");
+    std::fs::write(
+        &two,
+        "t,x,y,psi,v,omega\n0,0,0,0,0.1,0\n0.1,0.01,0,0,0.1,0\n",
+    )
+    .unwrap();
+    let err = fails_with(
+        bin()
+            .arg("calibrate")
+            .arg(&two)
+            .args(["--fit", "wheel_separation", "--out"])
+            .arg(dir.join("never.toml")),
+        "too few",
+    );
+    assert!(
+        err.contains(&format!(
+            "{}: 1 measured poses in the segments",
+            two.display()
+        )),
+        "{err}"
+    );
+    // Before: `--horizon 0.01` ran for 56 s (3000 segments, each with its burn-in).
+    let log = root().join("tests/fixtures/mocap_twist.csv");
+    let refused = |args: &[&str], needle: &str| {
+        let o = bin()
+            .arg("calibrate")
+            .arg(&log)
+            .args(["--fit", "wheel_separation", "--out"])
+            .arg(dir.join("never.toml"))
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!o.status.success(), "{args:?}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(rust_type_names(&err).is_empty(), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    };
+    refused(
+        &["--horizon", "0.01"],
+        "--horizon: a horizon of 0.01 s is too short: the shortest allowed is 0.100 s",
+    );
+    refused(&["--horizon", "0"], "`--horizon`: must be > 0, got 0");
+    refused(&["--horizon", "-3"], "`--horizon`: must be > 0, got -3");
+    refused(
+        &["--horizon", "nan"],
+        "`--horizon`: must be a finite number, got NaN",
+    );
+    refused(&["--horizon", "1e300"], "longer than the 1e6 s allowed");
+    refused(&["--horizon", "three"], "`three` is not a number");
+    for flag in ["--max-iters", "--gauss-newton-iters"] {
+        refused(&[flag, "-1"], "a whole number from 0 to");
+        refused(&[flag, "1.5"], "a whole number from 0 to");
+        refused(&[flag, "abc"], "a whole number from 0 to");
+        refused(
+            &[flag, "99999999999999999999999"],
+            "a whole number from 0 to",
+        );
+        refused(&[flag, "1000000"], "1000000 iterations: at most");
+    }
+    refused(
+        &["--max-iters", "0", "--gauss-newton-iters", "0"],
+        "at least one optimiser must run",
+    );
+    assert!(!dir.join("never.toml").exists());
+
+    // The library says the same.
+    let l = Log::read(&log, &garcia_twin::log::LogSpec::default()).unwrap();
+    let model = ReplayModel::from_scenario(
+        &replay::default_scenario(&root().join("assets/garcia.toml")).unwrap(),
+    );
+    let keys = parse_keys(&["wheel_separation".to_string()]).unwrap();
+    for (opts, needle) in [
+        (
+            Options {
+                horizon: 0.01,
+                ..Options::default()
+            },
+            "the shortest allowed is 0.100 s",
+        ),
+        (
+            Options {
+                max_iters: calibrate::MAX_NELDER_MEAD_ITERS + 1,
+                ..Options::default()
+            },
+            "--max-iters: 10001 iterations; at most 10000",
+        ),
+        (
+            Options {
+                gauss_newton_iters: u64::MAX,
+                ..Options::default()
+            },
+            "at most 1000 are allowed",
+        ),
+    ] {
+        let e = calibrate::calibrate(std::slice::from_ref(&l), &model, &keys, opts)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(needle), "{e}");
+    }
+}

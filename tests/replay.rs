@@ -4,6 +4,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use common::bag;
 use common::*;
 use garcia_twin::log::{Log, LogSpec};
 use garcia_twin::replay::{self, ReplayModel};
@@ -128,7 +129,12 @@ fn every_bad_bag_gives_its_error() {
     ];
     for (name, spec, at, reason) in cases {
         let e = Log::read(&fixture(name), &spec).unwrap_err();
-        assert_eq!(e.at, at, "{name}: {e}");
+        // A message is named with its log time: `message 6 on /mocap (log time … s)`.
+        assert!(
+            e.at == at
+                || (at.starts_with("message") && e.at.starts_with(&format!("{at} (log time "))),
+            "{name}: {e}"
+        );
         assert!(e.reason.contains(reason), "{name}: {e}");
         assert!(e.to_string().contains(name), "names the file: {e}");
     }
@@ -382,4 +388,368 @@ fn commands_tables_are_validated_like_the_rest() {
     )
     .unwrap_err();
     assert_eq!(e.key, "path", "{e}");
+}
+
+/// The longest run of digits in `s` (a number printed in full runs to hundreds).
+fn longest_digit_run(s: &str) -> usize {
+    s.split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0)
+}
+
+/// `replay` and `calibrate` on `log`: both fail with exit code 1 and a
+/// message containing every needle, no panic, no Rust type name, no number
+/// printed in full past 1e6; returns replay's stderr.
+fn both_refuse(log: &Path, needles: &[&str]) -> String {
+    let dir = log.parent().unwrap();
+    let mut first = String::new();
+    for cmd in ["replay", "calibrate"] {
+        let mut c = bin();
+        c.arg(cmd).arg(log);
+        if cmd == "calibrate" {
+            c.args(["--fit", "wheel_separation", "--out"]);
+            c.arg(dir.join("never.toml"));
+        } else {
+            c.args(["--no-record", "--json"]);
+        }
+        let o = c.output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(1), "{cmd} {}: {err}", log.display());
+        for n in needles {
+            assert!(err.contains(n), "{cmd}: `{n}` not in: {err}");
+        }
+        assert!(
+            !err.contains("panicked") && !err.contains("unreachable"),
+            "{err}"
+        );
+        assert!(rust_type_names(&err).is_empty(), "{err}");
+        assert!(longest_digit_run(&err) <= 20, "{err}");
+        if first.is_empty() {
+            first = err;
+        }
+    }
+    assert!(!dir.join("never.toml").exists());
+    first
+}
+
+#[test]
+fn values_beyond_any_robot_or_arena_are_refused_with_file_line_and_value() {
+    // Before: x = 1e300 replayed with exit 0 and `rms_position_m: null`, a
+    // command of 1e308 too, and calibrate reached argmin's "unreachable point".
+    let dir = scratch("huge-csv");
+    let good = std::fs::read_to_string(fixture("mocap_twist.csv")).unwrap();
+    let lines: Vec<&str> = good.lines().collect();
+    // line 4 is the third row: t,x,y,psi,v,omega.
+    let with = |col: usize, v: &str| {
+        let mut ls: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+        let mut cells: Vec<String> = ls[3].split(',').map(str::to_owned).collect();
+        cells[col] = v.into();
+        ls[3] = cells.join(",");
+        ls.join("\n") + "\n"
+    };
+    let cases = [
+        (
+            1,
+            "1e300",
+            "column `x` = 1e300 m is beyond any plausible arena",
+        ),
+        (2, "-20000", "column `y` = -20000 m"),
+        (
+            4,
+            "1e308",
+            "column `v` = 1e308 m/s is faster than any wheeled robot",
+        ),
+        (5, "-5e3", "column `omega` = -5000 rad/s"),
+        (3, "1e7", "column `psi` = 1e7 rad"),
+        // A 1e300 s gap: said as 1e300, not as 301 digits.
+        (0, "1e300", "over 300 years"),
+        (
+            0,
+            "1e9",
+            "gap of 9.9999999998e8 s after time 0.02 s is longer than the limit of 1 s",
+        ),
+    ];
+    for (i, (col, v, reason)) in cases.iter().enumerate() {
+        let f = dir.join(format!("huge{i}.csv"));
+        std::fs::write(&f, with(*col, v)).unwrap();
+        both_refuse(&f, &[&format!("huge{i}.csv: line 4: "), reason]);
+    }
+    // Wheel set-points.
+    let f = dir.join("wheels.csv");
+    std::fs::write(
+        &f,
+        "t,x,y,psi,wheel_left,wheel_right\n0,0,0,0,1,1\n0.01,0,0,0,1,1e308\n",
+    )
+    .unwrap();
+    both_refuse(
+        &f,
+        &["wheels.csv: line 3: ", "column `wheel_right` = 1e308 rad/s"],
+    );
+}
+
+/// The arc bag of the tests' writer, in a scratch directory, after `edit`.
+fn arc_bag(name: &str, q_scale: f64, edit: impl FnOnce(&mut Vec<bag::Msg>)) -> PathBuf {
+    let mut msgs = bag::arc(2.0, q_scale);
+    edit(&mut msgs);
+    let path = scratch("arc-bags").join(format!("{name}.mcap"));
+    bag::write(&path, &msgs);
+    path
+}
+
+/// The index in `msgs` of the `k`-th message (from 0) on `topic`.
+fn nth_on(msgs: &[bag::Msg], topic: &str, k: usize) -> usize {
+    (0..msgs.len())
+        .filter(|&i| msgs[i].topic == topic)
+        .nth(k)
+        .unwrap()
+}
+
+#[test]
+fn bag_values_beyond_any_robot_or_arena_and_bad_quaternions_are_refused() {
+    // Before: each of these was read, and replayed with exit 0.
+    let set = |topic: &'static str, k: usize, field: &'static str, v: f64| {
+        move |m: &mut Vec<bag::Msg>| {
+            let i = nth_on(m, topic, k);
+            m[i].set_f64(field, v);
+        }
+    };
+    let cases: [(&str, Box<dyn FnOnce(&mut Vec<bag::Msg>)>, &str, &str); 6] = [
+        (
+            "x1e300",
+            Box::new(set("/mocap", 5, "pose.position.x", 1e300)),
+            "message 6 on /mocap (log time 1700000000.053000000 s)",
+            "pose.position.x = 1e300 m is beyond any plausible arena",
+        ),
+        (
+            "v1e308",
+            Box::new(set("/cmd_vel", 3, "linear.x", 1e308)),
+            "message 4 on /cmd_vel (log time 1700000000.060000000 s)",
+            "linear.x = 1e308 m/s is faster than any wheeled robot",
+        ),
+        (
+            "w-1e308",
+            Box::new(set("/cmd_vel", 3, "angular.z", -1e308)),
+            "message 4 on /cmd_vel",
+            "angular.z = -1e308 rad/s",
+        ),
+        (
+            "qz_inf",
+            Box::new(set("/mocap", 7, "pose.orientation.z", f64::INFINITY)),
+            "message 8 on /mocap",
+            "pose.orientation (x = 0, y = 0, z = inf, w = ",
+        ),
+        (
+            "qw_nan",
+            Box::new(set("/mocap", 7, "pose.orientation.w", f64::NAN)),
+            "message 8 on /mocap",
+            "is not a finite quaternion",
+        ),
+        (
+            "q_zero",
+            Box::new(|m: &mut Vec<bag::Msg>| {
+                let i = nth_on(m, "/mocap", 9);
+                m[i].set_f64("pose.orientation.z", 0.0);
+                m[i].set_f64("pose.orientation.w", 0.0);
+            }),
+            "message 10 on /mocap",
+            "the zero quaternion",
+        ),
+    ];
+    for (name, edit, at, reason) in cases {
+        let path = arc_bag(name, 1.0, edit);
+        let e = Log::read(&path, &LogSpec::default()).unwrap_err();
+        assert!(e.at.starts_with(at), "{name}: {e}");
+        assert!(e.reason.contains(reason), "{name}: {e}");
+        assert!(e.to_string().contains(&format!("{name}.mcap")), "{e}");
+        // The command line says the same, with exit code 1.
+        let err = both_refuse(&path, &[at, reason]);
+        assert!(err.contains(&format!("{name}.mcap")), "{err}");
+    }
+}
+
+#[test]
+fn non_unit_quaternions_are_normalised_with_one_warning() {
+    // Before: every quaternion ×3 was used as it was, and replayed 0.39 m RMS
+    // off where the unit quaternions gave 3.4 mm.
+    let unit = arc_bag("unit", 1.0, |_| {});
+    let tripled = arc_bag("tripled", 3.0, |_| {});
+    let a = Log::read(&unit, &LogSpec::default()).unwrap();
+    let b = Log::read(&tripled, &LogSpec::default()).unwrap();
+    assert_eq!(a.poses.len(), b.poses.len());
+    for (p, q) in a.poses.iter().zip(&b.poses) {
+        assert_eq!((p.t, p.value.x, p.value.y), (q.t, q.value.x, q.value.y));
+        assert!((p.value.psi - q.value.psi).abs() < 1e-12, "{p:?} {q:?}");
+    }
+    assert!(a.warnings.is_empty(), "{:?}", a.warnings);
+    assert_eq!(b.warnings.len(), 1, "{:?}", b.warnings);
+    let w = &b.warnings[0];
+    assert!(
+        w.contains("tripled.mcap")
+            && w.contains("201 of 201 orientations on /mocap are not unit quaternions")
+            && w.contains("norm from 3 to 3")
+            && w.contains("first at message 1 on /mocap"),
+        "{w}"
+    );
+    // A norm within 1e-3 of one is normalised without a word.
+    let near = arc_bag("near", 1.0 + 5e-4, |_| {});
+    assert!(
+        Log::read(&near, &LogSpec::default())
+            .unwrap()
+            .warnings
+            .is_empty()
+    );
+    // The command line: one warning line, and the replay of the unit bag.
+    let run = |p: &Path| {
+        let o = bin()
+            .arg("replay")
+            .arg(p)
+            .args(["--no-record", "--json", "--horizons", "1"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (va, ea) = run(&unit);
+    let (vb, eb) = run(&tripled);
+    assert_eq!(ea.matches("warning:").count(), 0, "{ea}");
+    assert_eq!(eb.matches("warning:").count(), 1, "{eb}");
+    assert_eq!(va["twin"], vb["twin"]);
+}
+
+#[test]
+fn a_byte_order_mark_is_skipped_and_a_nul_byte_is_named() {
+    let dir = scratch("bom-nul");
+    let good = std::fs::read_to_string(fixture("mocap_twist.csv")).unwrap();
+    let plain = Log::read(&fixture("mocap_twist.csv"), &LogSpec::default()).unwrap();
+    // Before: the BOM made the header's first column `\u{feff}t`, an invisible
+    // character in "missing column(s) `t`".
+    let bom = dir.join("bom.csv");
+    std::fs::write(&bom, format!("\u{feff}{good}")).unwrap();
+    let log = Log::read(&bom, &LogSpec::default()).unwrap();
+    assert_eq!(log.poses, plain.poses);
+    // Before: "column `x`: `0.3\0` is not a number", the NUL invisible.
+    let lines: Vec<&str> = good.lines().collect();
+    let mut nul = lines.clone();
+    let third = format!("{}\0", lines[2]);
+    nul[2] = &third;
+    let f = dir.join("nul.csv");
+    std::fs::write(&f, nul.join("\n")).unwrap();
+    let e = Log::read(&f, &LogSpec::default()).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}: line 3: contains a NUL byte (is this a binary file?)",
+            f.display()
+        )
+    );
+    // Another control character, and bytes that are not UTF-8.
+    let f = dir.join("bell.csv");
+    std::fs::write(&f, good.replacen("0.02,", "0.02\u{7},", 1)).unwrap();
+    let e = Log::read(&f, &LogSpec::default()).unwrap_err();
+    assert_eq!(
+        (e.at.as_str(), e.reason.as_str()),
+        ("line 3", "contains the control character U+0007")
+    );
+    let f = dir.join("latin1.csv");
+    let mut bytes = good.clone().into_bytes();
+    let at = good.find("0.04").unwrap();
+    bytes[at] = 0xff;
+    std::fs::write(&f, bytes).unwrap();
+    let e = Log::read(&f, &LogSpec::default()).unwrap_err();
+    assert_eq!(e.at, "line 4", "{e}");
+    assert!(
+        e.reason
+            .contains("not UTF-8 text: byte 0xff at character 1"),
+        "{e}"
+    );
+    // An invisible character inside a cell is shown escaped.
+    let f = dir.join("zwsp.csv");
+    std::fs::write(&f, good.replacen("0.02,", "0.02\u{200b},", 1)).unwrap();
+    let e = Log::read(&f, &LogSpec::default()).unwrap_err();
+    assert!(e.reason.contains("`0.02\\u{200b}` is not a number"), "{e}");
+}
+
+#[test]
+fn replay_flags_out_of_range_are_errors_in_words() {
+    // Before: `--horizons 1e-12` looped for ever (a window that ended where it
+    // started), `--max-gap 1e300` let a 1e300 s gap be simulated, and clap's
+    // messages said "invalid float literal".
+    let log = fixture("mocap_twist.csv");
+    let many = vec!["1"; 21].join(",");
+    let cases: [(&[&str], &str); 13] = [
+        (
+            &["--horizons", "0"],
+            "--horizons: a horizon must be a positive number of seconds, got 0",
+        ),
+        (&["--horizons", "-1"], "got -1"),
+        (&["--horizons", "nan"], "got NaN"),
+        (&["--horizons", "1e-12"], "the shortest allowed is 0.100 s"),
+        (&["--horizons", "0.05"], "the shortest allowed is 0.100 s"),
+        (
+            &["--horizons", "1e300"],
+            "a horizon of 1e300 s is longer than the 1e6 s allowed",
+        ),
+        (&["--horizons", &many], "21 horizons; at most 20"),
+        (&["--horizons", "abc"], "`abc` is not a number"),
+        (&["--max-gap", "0"], "`--max-gap`: must be > 0, got 0"),
+        (&["--max-gap", "-1"], "`--max-gap`: must be > 0, got -1"),
+        (
+            &["--max-gap", "nan"],
+            "`--max-gap`: must be a finite number, got NaN",
+        ),
+        (
+            &["--max-gap", "1e300"],
+            "`--max-gap`: 1e300 s is longer than the 60 s allowed",
+        ),
+        (&["--max-gap", ""], "a number is needed, got an empty value"),
+    ];
+    for (args, needle) in cases {
+        let o = bin()
+            .arg("replay")
+            .arg(&log)
+            .arg("--no-record")
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(rust_type_names(&err).is_empty(), "{args:?}: {err}");
+    }
+    // The shortest horizon allowed replays.
+    output_ok(
+        bin()
+            .arg("replay")
+            .arg(&log)
+            .args(["--no-record", "--horizons", "0.1"]),
+    );
+}
+
+#[test]
+fn the_shortest_horizon_follows_the_pose_rate() {
+    // 50 Hz: five periods are 0.1 s; a log at 10 Hz needs 0.5 s.
+    let fast = Log::read(&fixture("mocap_twist.csv"), &LogSpec::default()).unwrap();
+    assert!((replay::shortest_horizon(&[&fast]) - 0.1).abs() < 1e-12);
+    let text: String = std::iter::once("t,x,y,psi,v,omega\n".to_string())
+        .chain((0..40).map(|k| format!("{},{},0,0,0.1,0\n", k as f64 * 0.1, k as f64 * 0.01)))
+        .collect();
+    let f = scratch("slow-log").join("slow.csv");
+    std::fs::write(&f, text).unwrap();
+    let slow = Log::read(&f, &LogSpec::default()).unwrap();
+    assert!((replay::shortest_horizon(&[&slow]) - 0.5).abs() < 1e-9);
+    assert!((replay::shortest_horizon(&[&fast, &slow]) - 0.5).abs() < 1e-9);
+    let model = ReplayModel::from_scenario(
+        &replay::default_scenario(&root().join("assets/garcia.toml")).unwrap(),
+    );
+    let e = replay::replay(&model, &slow, &[0.3])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("the shortest allowed is 0.500 s")
+            && e.contains("slow.csv has a pose every 0.1000 s"),
+        "{e}"
+    );
+    assert!(replay::replay(&model, &slow, &[0.5]).is_ok());
 }

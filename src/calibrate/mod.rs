@@ -48,6 +48,11 @@ pub const MAX_CORRELATION: f64 = 0.95;
 /// 50 ms of latency) is flat when the standard deviation along it exceeds this.
 pub const MAX_RELATIVE_STD: f64 = 0.25;
 
+/// Most Nelder–Mead iterations allowed (each one to a few replays of every segment).
+pub const MAX_NELDER_MEAD_ITERS: u64 = 10_000;
+/// Most Gauss–Newton iterations allowed (each one 2n + 1 replays for n parameters).
+pub const MAX_GAUSS_NEWTON_ITERS: u64 = 1_000;
+
 /// Knobs of a calibration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
@@ -230,7 +235,10 @@ impl CostFunction for Cost<'_, '_> {
             Some(r) => Problem::mean_square(&r) / pb.j0,
             None => FAILED,
         };
-        Ok(j + 10.0 * excess)
+        // Nelder–Mead cannot order a NaN (argmin then stops at "unreachable"):
+        // a cost that is not a finite number is a model that failed.
+        let c = j + 10.0 * excess;
+        Ok(if c.is_finite() { c } else { FAILED })
     }
 }
 
@@ -332,14 +340,22 @@ pub fn calibrate(
     opts: Options,
 ) -> Result<(Calibration, ReplayModel)> {
     let t_wall = Instant::now();
-    if !(opts.horizon.is_finite() && opts.horizon > 0.0) {
-        bail!(
-            "--horizon must be a positive number of seconds, got {}",
-            opts.horizon
-        );
-    }
     if logs.is_empty() {
         bail!("no log to calibrate from");
+    }
+    let log_refs: Vec<&Log> = logs.iter().collect();
+    crate::replay::check_horizon("--horizon", opts.horizon, &log_refs)?;
+    for (flag, n, max) in [
+        ("--max-iters", opts.max_iters, MAX_NELDER_MEAD_ITERS),
+        (
+            "--gauss-newton-iters",
+            opts.gauss_newton_iters,
+            MAX_GAUSS_NEWTON_ITERS,
+        ),
+    ] {
+        if n > max {
+            bail!("{flag}: {n} iterations; at most {max} are allowed");
+        }
     }
     let mut p0 = Vec::new();
     for k in params {
@@ -355,9 +371,16 @@ pub fn calibrate(
     let segs = segments(&prepared, opts.horizon);
     let samples: usize = segs.iter().map(|s| s.query.len()).sum();
     if samples < 3 * params.len() + 3 {
+        let names: Vec<String> = logs
+            .iter()
+            .map(|l| l.source.display().to_string())
+            .collect();
         bail!(
-            "{samples} measured poses in the segments: too few to fit {} parameters",
-            params.len()
+            "{}: {samples} measured poses in the segments: too few to fit {} parameters \
+             (at least {} are needed)",
+            names.join(", "),
+            params.len(),
+            3 * params.len() + 3
         );
     }
     let mut problem = Problem {
@@ -370,9 +393,30 @@ pub fn calibrate(
         evaluations: AtomicUsize::new(0),
         j0: 1.0,
     };
-    let r_start = problem
-        .residuals(start)
-        .ok_or_else(|| anyhow::anyhow!("the starting model does not run on the logs"))?;
+    let r_start = match problem.residuals(start) {
+        Some(r) => r,
+        None => {
+            // Say why: the first segment's own error.
+            let why = problem
+                .segments
+                .iter()
+                .find_map(|s| {
+                    predict_restart(
+                        start,
+                        &problem.prepared[s.log],
+                        PlantKind::Twin,
+                        s.t0,
+                        &s.query,
+                    )
+                    .err()
+                })
+                .map_or_else(String::new, |e| format!(": {e:#}"));
+            bail!("the starting model does not run on the logs{why}");
+        }
+    };
+    if !r_start.iter().all(|r| r.is_finite()) {
+        bail!("the starting model's replay error on the logs is not a finite number");
+    }
     let before = problem.segment_error(&r_start);
     problem.j0 = Problem::mean_square(&r_start).max(1e-300);
 
@@ -389,11 +433,11 @@ pub fn calibrate(
         }
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-4)
-            .map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
+            .map_err(optimiser_failed)?;
         let res = Executor::new(Cost(&problem), solver)
             .configure(|s| s.max_iters(opts.max_iters))
             .run()
-            .map_err(|e| anyhow::anyhow!("Nelder–Mead: {e}"))?;
+            .map_err(optimiser_failed)?;
         if let Some(b) = res.state().get_best_param() {
             best = b.clone();
         }
@@ -414,14 +458,12 @@ pub fn calibrate(
             apply: &apply,
             step: 0.1,
         };
-        let start_cost = Cost(&problem)
-            .cost(&best)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let start_cost = Cost(&problem).cost(&best).map_err(optimiser_failed)?;
         // A tight tolerance: weakly seen parameters (a motor behind a
         // speed loop) move little per iteration while the cost barely changes.
         let solver = argmin::solver::gaussnewton::GaussNewton::new()
             .with_tolerance(1e-7)
-            .map_err(|e| anyhow::anyhow!("Gauss–Newton: {e}"))?;
+            .map_err(optimiser_failed)?;
         // A failed or worse Gauss–Newton run leaves the Nelder–Mead result.
         let res = Executor::new(op, solver)
             .configure(|s| s.param(best.clone()).max_iters(opts.gauss_newton_iters))
@@ -487,6 +529,14 @@ pub fn calibrate(
         wall_time_s: t_wall.elapsed().as_secs_f64(),
     };
     Ok((report, out_model))
+}
+
+/// An error of argmin's, explained: the optimiser, not the logs, failed.
+fn optimiser_failed(e: argmin::core::Error) -> anyhow::Error {
+    anyhow::anyhow!(
+        "the calibration's optimiser (argmin) stopped on an internal error, not on \
+         anything in the logs; please report it with the command and the logs ({e})"
+    )
 }
 
 struct Analysis {
@@ -637,7 +687,7 @@ impl Calibration {
             "calibrated from {} ({} segments of {} s, {} poses, {} evaluations, {:.1} s)\n",
             self.logs.join(", "),
             self.segments,
-            self.horizon_s,
+            crate::log::show(self.horizon_s),
             self.samples,
             self.evaluations,
             self.wall_time_s

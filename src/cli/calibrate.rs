@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::Args;
 
 use super::output::{out, outln};
-use super::replay::{LogArgs, log_stem, read_log};
+use super::replay::{LogArgs, iterations, log_stem, number, read_log};
 use super::{check_writable, flags};
 use crate::calibrate::{self, DEFAULT_HORIZON, Options, asset};
 use crate::replay::ReplayModel;
@@ -26,14 +26,19 @@ pub struct CalibrateArgs {
     /// Calibrated asset [default: out/<first log>-calibrated.toml].
     #[arg(long, value_name = "FILE.toml")]
     pub out: Option<PathBuf>,
-    /// Segment length of the multiple shooting [s].
-    #[arg(long, value_name = "S", default_value_t = DEFAULT_HORIZON)]
+    /// Segment length of the multiple shooting [s] (at least 5 pose periods of the logs and 0.1 s).
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_HORIZON,
+          value_parser = number, allow_negative_numbers = true)]
     pub horizon: f64,
-    /// Most Nelder–Mead iterations (0: none).
-    #[arg(long, value_name = "N", default_value_t = Options::default().max_iters)]
+    /// Most Nelder–Mead iterations (0: none; at most 10000).
+    #[arg(long, value_name = "N", default_value_t = Options::default().max_iters,
+          value_parser = |s: &str| iterations(s, calibrate::MAX_NELDER_MEAD_ITERS),
+          allow_negative_numbers = true)]
     pub max_iters: u64,
-    /// Most Gauss–Newton iterations after Nelder–Mead (0: none).
-    #[arg(long, value_name = "N", default_value_t = Options::default().gauss_newton_iters)]
+    /// Most Gauss–Newton iterations after Nelder–Mead (0: none; at most 1000).
+    #[arg(long, value_name = "N", default_value_t = Options::default().gauss_newton_iters,
+          value_parser = |s: &str| iterations(s, calibrate::MAX_GAUSS_NEWTON_ITERS),
+          allow_negative_numbers = true)]
     pub gauss_newton_iters: u64,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]

@@ -30,14 +30,14 @@ pub struct LogArgs {
     /// Use the bag's receive times instead of the messages' header stamps.
     #[arg(long)]
     pub receive_time: bool,
-    /// Longest gap allowed between two samples of a series [s] [default: 1].
-    #[arg(long, value_name = "S")]
+    /// Longest gap allowed between two samples of a series [s] [default: 1, at most 60].
+    #[arg(long, value_name = "S", value_parser = number, allow_negative_numbers = true)]
     pub max_gap: Option<f64>,
     /// Wheel radius the robot's driver turns (v, ω) into set-points with [m] [default: the asset's].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", value_parser = number, allow_negative_numbers = true)]
     pub command_wheel_radius: Option<f64>,
     /// Wheel separation of that conversion [m] [default: the asset's].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", value_parser = number, allow_negative_numbers = true)]
     pub command_wheel_separation: Option<f64>,
     /// How the robot was moving at the log's first pose: rest, moving or auto
     /// (the speeds of a fit to the first poses, zero below 2 mm/s and 0.02 rad/s)
@@ -71,7 +71,20 @@ impl LogArgs {
         }
         spec.receive_time |= self.receive_time;
         if let Some(g) = self.max_gap {
-            spec.max_gap = Some(f.positive("--max-gap", g)?);
+            f.positive("--max-gap", g)?;
+            if g > crate::log::MAX_MAX_GAP {
+                return Err(f
+                    .err(
+                        "--max-gap",
+                        format!(
+                            "{} s is longer than the {} s allowed",
+                            crate::log::show(g),
+                            crate::log::show(crate::log::MAX_MAX_GAP)
+                        ),
+                    )
+                    .into());
+            }
+            spec.max_gap = Some(g);
         }
         if let Some(r) = self.command_wheel_radius {
             spec.command_wheel_radius = Some(f.positive("--command-wheel-radius", r)?);
@@ -86,12 +99,43 @@ impl LogArgs {
     }
 }
 
-/// Read a log with the scenario's `[log]` settings.
+/// Read a log with the scenario's `[log]` settings; what the reader
+/// corrected is printed as warnings.
 pub fn read_log(path: &Path, spec: &LogSpec) -> anyhow::Result<Log> {
     if !path.exists() {
         anyhow::bail!("{}: no such log file or bag directory", path.display());
     }
-    Ok(Log::read(path, spec)?)
+    let log = Log::read(path, spec)?;
+    for w in &log.warnings {
+        super::output::errln!("warning: {w}");
+    }
+    Ok(log)
+}
+
+/// A command-line number, said in words when it is not one (clap's own
+/// parser would say "invalid float literal").
+pub(super) fn number(s: &str) -> Result<f64, String> {
+    if s.trim().is_empty() {
+        return Err("a number is needed, got an empty value".into());
+    }
+    s.trim()
+        .parse::<f64>()
+        .map_err(|_| format!("`{}` is not a number", s.escape_debug()))
+}
+
+/// A command-line count of iterations: a whole number from 0 to `max`.
+pub(super) fn iterations(s: &str, max: u64) -> Result<u64, String> {
+    let words = || {
+        format!(
+            "a whole number from 0 to {max} is needed, got `{}`",
+            s.escape_debug()
+        )
+    };
+    let n: u64 = s.trim().parse().map_err(|_| words())?;
+    if n > max {
+        return Err(format!("{n} iterations: at most {max} are allowed"));
+    }
+    Ok(n)
 }
 
 #[derive(Debug, Clone, Args)]
@@ -106,7 +150,9 @@ pub struct ReplayArgs {
         value_name = "S,S,…",
         value_delimiter = ',',
         default_values_t = DEFAULT_HORIZONS.to_vec(),
-        hide_default_value = true
+        hide_default_value = true,
+        value_parser = number,
+        allow_negative_numbers = true
     )]
     pub horizons: Vec<f64>,
     /// Print the summary as one JSON object on stdout.

@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 
 use super::cdr::{self, FLOAT64_MULTI_ARRAY, ODOMETRY, POSE_STAMPED, TWIST};
 use super::{
-    Log, LogError, LogSpec, Timed, check_log, check_series, pair_not_finite, pose_not_finite,
+    Log, LogError, LogSpec, POSITION, SPEED, Timed, WHEEL_SPEED, YAW_RATE, check_log, check_series,
+    pair_check,
 };
 use crate::geometry::Pose;
 
@@ -169,6 +170,20 @@ fn choose<'a>(
     Ok((name, topic))
 }
 
+/// A message's place in errors: its index on its topic and its log (receive)
+/// time, as `ros2 bag` tools show it (seconds and nanoseconds since the epoch).
+fn message_at(topic: &str, i: usize, log_time_ns: u64) -> String {
+    format!(
+        "message {} on {topic} (log time {}.{:09} s)",
+        i + 1,
+        log_time_ns / 1_000_000_000,
+        log_time_ns % 1_000_000_000
+    )
+}
+
+/// Largest departure of a quaternion's norm from 1 that passes without a warning.
+pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
 /// Read and check a bag.
 pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
     let file = mcap_file(path)?;
@@ -191,10 +206,8 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
         "commands",
         "--command-topic",
     )?;
-    let at = |topic: &str| {
-        let topic = topic.to_owned();
-        move |i: usize| format!("message {} on {topic}", i + 1)
-    };
+    let pose_at = |i: usize, log_time: u64| message_at(pose_name, i, log_time);
+    let cmd_at = |i: usize, log_time: u64| message_at(cmd_name, i, log_time);
 
     // Poses: the header stamp (unless receive times are asked for).
     let decode_pose = if pose_topic.schema == POSE_STAMPED {
@@ -202,19 +215,34 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
     } else {
         cdr::odometry
     };
-    let mut raw_poses: Vec<(i64, Pose)> = Vec::with_capacity(pose_topic.messages.len());
+    let mut raw_poses: Vec<(i128, Pose)> = Vec::with_capacity(pose_topic.messages.len());
+    // Quaternions off unit norm: how many, the first, the extremes.
+    let (mut off_unit, mut first_off, mut norms) = (0usize, None, (f64::INFINITY, 0.0f64));
     for (i, (log_time, data)) in pose_topic.messages.iter().enumerate() {
-        let m = decode_pose(data).map_err(|r| {
+        let err = |r: String| {
             LogError::new(
                 &file,
-                at(pose_name)(i),
+                pose_at(i, *log_time),
                 format!("{}: {r}", pose_topic.schema),
             )
-        })?;
+        };
+        let m = decode_pose(data).map_err(err)?;
+        if let Some(r) = POSITION.check("pose.position.z", m.z) {
+            return Err(err(r));
+        }
+        if (m.quaternion_norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+            off_unit += 1;
+            first_off.get_or_insert(i);
+            norms = (
+                norms.0.min(m.quaternion_norm),
+                norms.1.max(m.quaternion_norm),
+            );
+        }
+        // i128: a receive time past i64's nanoseconds (year 2262) must not wrap.
         let ns = if spec.receive_time {
-            *log_time as i64
+            i128::from(*log_time)
         } else {
-            m.stamp_ns
+            i128::from(m.stamp_ns)
         };
         raw_poses.push((ns, m.pose));
     }
@@ -225,7 +253,7 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
             "no messages",
         ));
     };
-    let rel = |ns: i64| (ns - t0) as f64 * 1e-9;
+    let rel = |ns: i128| (ns - t0) as f64 * 1e-9;
     let poses: Vec<Timed<Pose>> = raw_poses
         .iter()
         .map(|&(ns, p)| Timed {
@@ -233,13 +261,13 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
             value: p,
         })
         .collect();
-    check_series(
-        &file,
-        &poses,
-        pose_not_finite,
-        spec.max_gap(),
-        at(pose_name),
-    )?;
+    let pose_times = |i: usize| pose_at(i, pose_topic.messages[i].0);
+    let pose_check = |p: &Pose| {
+        POSITION
+            .check("pose.position.x", p.x)
+            .or_else(|| POSITION.check("pose.position.y", p.y))
+    };
+    check_series(&file, &poses, pose_check, spec.max_gap(), pose_times)?;
 
     // Commands: Twist and Float64MultiArray have no header, so their receive time.
     let mut commands = Vec::with_capacity(cmd_topic.messages.len());
@@ -249,29 +277,43 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
         } else {
             cdr::wheel_array(data)
         }
-        .map_err(|r| LogError::new(&file, at(cmd_name)(i), format!("{}: {r}", cmd_topic.schema)))?;
+        .map_err(|r| {
+            LogError::new(
+                &file,
+                cmd_at(i, *log_time),
+                format!("{}: {r}", cmd_topic.schema),
+            )
+        })?;
         commands.push(Timed {
-            t: rel(*log_time as i64),
+            t: rel(i128::from(*log_time)),
             value: v,
         });
     }
-    let names = if cmd_topic.schema == TWIST {
-        ["linear.x", "angular.z"]
+    let check = if cmd_topic.schema == TWIST {
+        pair_check(["linear.x", "angular.z"], [SPEED, YAW_RATE])
     } else {
-        ["data[left]", "data[right]"]
+        pair_check(["data[left]", "data[right]"], [WHEEL_SPEED, WHEEL_SPEED])
     };
-    check_series(
-        &file,
-        &commands,
-        pair_not_finite(names),
-        spec.max_gap(),
-        at(cmd_name),
-    )?;
+    check_series(&file, &commands, check, spec.max_gap(), |i| {
+        cmd_at(i, cmd_topic.messages[i].0)
+    })?;
     let (wheels, twist) = if cmd_topic.schema == TWIST {
         (None, Some(commands))
     } else {
         (Some(commands), None)
     };
+    let mut warnings = Vec::new();
+    if let Some(i) = first_off {
+        warnings.push(format!(
+            "{}: {off_unit} of {} orientations on {pose_name} are not unit quaternions \
+             (norm from {} to {}, first at {}); the reader normalises them",
+            file.display(),
+            poses.len(),
+            crate::log::show(norms.0),
+            crate::log::show(norms.1),
+            pose_at(i, pose_topic.messages[i].0)
+        ));
+    }
     let log = Log {
         source: path.to_path_buf(),
         poses,
@@ -279,6 +321,7 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
         twist,
         ticks: None,
         start: super::LogStart::Auto,
+        warnings,
     };
     check_log(&log)?;
     Ok(log)

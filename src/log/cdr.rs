@@ -52,21 +52,24 @@ impl<'a> Cdr<'a> {
         self.pos = self.pos.div_ceil(n) * n;
     }
 
-    fn take<const N: usize>(&mut self) -> Result<[u8; N], String> {
+    /// The next `N` bytes of `field` (its name in errors).
+    fn take<const N: usize>(&mut self, field: &str) -> Result<[u8; N], String> {
         self.align(N);
         let end = self.pos + N;
         let bytes = self.buf.get(self.pos..end).ok_or_else(|| {
             format!(
-                "payload ends at byte {} while reading byte {end}",
-                self.buf.len() + 4
+                "the payload ends at byte {}, before {field} (bytes {} to {})",
+                self.buf.len() + 4,
+                self.pos + 4,
+                end + 4
             )
         })?;
         self.pos = end;
         Ok(bytes.try_into().expect("slice of length N"))
     }
 
-    fn u32(&mut self) -> Result<u32, String> {
-        let b = self.take::<4>()?;
+    fn u32(&mut self, field: &str) -> Result<u32, String> {
+        let b = self.take::<4>(field)?;
         Ok(if self.little {
             u32::from_le_bytes(b)
         } else {
@@ -74,12 +77,12 @@ impl<'a> Cdr<'a> {
         })
     }
 
-    fn i32(&mut self) -> Result<i32, String> {
-        Ok(self.u32()? as i32)
+    fn i32(&mut self, field: &str) -> Result<i32, String> {
+        Ok(self.u32(field)? as i32)
     }
 
-    fn f64(&mut self) -> Result<f64, String> {
-        let b = self.take::<8>()?;
+    fn f64(&mut self, field: &str) -> Result<f64, String> {
+        let b = self.take::<8>(field)?;
         Ok(if self.little {
             f64::from_le_bytes(b)
         } else {
@@ -87,27 +90,31 @@ impl<'a> Cdr<'a> {
         })
     }
 
-    fn skip_bytes(&mut self, n: usize) -> Result<(), String> {
+    fn skip_bytes(&mut self, n: usize, field: &str) -> Result<(), String> {
         let end = self
             .pos
             .checked_add(n)
             .filter(|&e| e <= self.buf.len())
-            .ok_or_else(|| format!("a length of {n} bytes runs past the end of the payload"))?;
+            .ok_or_else(|| {
+                format!("{field}: a length of {n} bytes runs past the end of the payload")
+            })?;
         self.pos = end;
         Ok(())
     }
 
-    fn string(&mut self) -> Result<(), String> {
-        let n = self.u32()? as usize;
-        self.skip_bytes(n)
+    fn string(&mut self, field: &str) -> Result<(), String> {
+        let n = self.u32(field)? as usize;
+        self.skip_bytes(n, field)
     }
 
     /// `builtin_interfaces/Time` in nanoseconds.
     fn time_ns(&mut self) -> Result<i64, String> {
-        let sec = self.i32()? as i64;
-        let nanosec = self.u32()? as i64;
+        let sec = i64::from(self.i32("header.stamp.sec")?);
+        let nanosec = i64::from(self.u32("header.stamp.nanosec")?);
         if nanosec >= 1_000_000_000 {
-            return Err(format!("header stamp nanosec = {nanosec} is not below 1e9"));
+            return Err(format!(
+                "header.stamp.nanosec = {nanosec} is not below 1000000000 (one second)"
+            ));
         }
         Ok(sec * 1_000_000_000 + nanosec)
     }
@@ -115,28 +122,63 @@ impl<'a> Cdr<'a> {
     /// `std_msgs/Header`: the stamp [ns]; the frame id is skipped.
     fn header(&mut self) -> Result<i64, String> {
         let t = self.time_ns()?;
-        self.string()?;
+        self.string("header.frame_id")?;
         Ok(t)
     }
 
-    fn vec3(&mut self) -> Result<[f64; 3], String> {
-        Ok([self.f64()?, self.f64()?, self.f64()?])
+    /// Three doubles, `{prefix}.x`, `.y`, `.z`.
+    fn vec3(&mut self, prefix: &str) -> Result<[f64; 3], String> {
+        let mut v = [0.0; 3];
+        for (k, name) in v.iter_mut().zip(["x", "y", "z"]) {
+            *k = self.f64(&format!("{prefix}.{name}"))?;
+        }
+        Ok(v)
     }
 
-    /// `geometry_msgs/Pose` as a planar pose: x, y and the yaw of the quaternion.
-    fn pose(&mut self) -> Result<Pose, String> {
-        let [x, y, _z] = self.vec3()?;
-        let [qx, qy, qz] = self.vec3()?;
-        let qw = self.f64()?;
-        Ok(Pose::new(x, y, yaw(qx, qy, qz, qw)))
+    /// `geometry_msgs/Pose`: its position and its orientation, normalised.
+    fn pose(&mut self) -> Result<(Pose, f64, f64), String> {
+        let [x, y, z] = self.vec3("pose.position")?;
+        let [qx, qy, qz] = self.vec3("pose.orientation")?;
+        let qw = self.f64("pose.orientation.w")?;
+        let (q, norm) = normalised([qx, qy, qz, qw])?;
+        Ok((Pose::new(x, y, yaw(q[0], q[1], q[2], q[3])), z, norm))
     }
 
-    fn skip_f64s(&mut self, n: usize) -> Result<(), String> {
+    fn skip_f64s(&mut self, n: usize, field: &str) -> Result<(), String> {
+        // Bounded by the payload: each read past its end is an error.
         for _ in 0..n {
-            self.f64()?;
+            self.f64(field)?;
         }
         Ok(())
     }
+}
+
+/// A quaternion `[x, y, z, w]` divided by its norm, and the norm. Zero and
+/// non-finite quaternions are refused (they are no rotation). The norm is
+/// taken on the quaternion scaled by its largest component, so that neither
+/// 1e-200 nor 1e200 components under- or overflow.
+pub fn normalised(q: [f64; 4]) -> Result<([f64; 4], f64), String> {
+    let shown = || {
+        q.map(crate::log::show)
+            .iter()
+            .zip(["x", "y", "z", "w"])
+            .map(|(v, k)| format!("{k} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if !q.iter().all(|v| v.is_finite()) {
+        return Err(format!(
+            "pose.orientation ({}) is not a finite quaternion",
+            shown()
+        ));
+    }
+    let m = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 {
+        return Err("pose.orientation is the zero quaternion: no rotation".into());
+    }
+    let s = q.map(|v| v / m);
+    let n = s.iter().map(|v| v * v).sum::<f64>().sqrt();
+    Ok((s.map(|v| v / n), n * m))
 }
 
 /// Yaw (rotation about z, ZYX Euler) of a unit quaternion [rad].
@@ -149,55 +191,85 @@ pub fn yaw(x: f64, y: f64, z: f64, w: f64) -> f64 {
 pub struct StampedPose {
     pub stamp_ns: i64,
     pub pose: Pose,
+    /// `pose.position.z` [m] (not used, but checked).
+    pub z: f64,
+    /// The norm of the orientation quaternion as logged (the pose's yaw is
+    /// that of the normalised quaternion).
+    pub quaternion_norm: f64,
 }
 
 /// `geometry_msgs/msg/PoseStamped`.
 pub fn pose_stamped(data: &[u8]) -> Result<StampedPose, String> {
     let mut c = Cdr::new(data)?;
     let stamp_ns = c.header()?;
-    let pose = c.pose()?;
-    Ok(StampedPose { stamp_ns, pose })
+    let (pose, z, quaternion_norm) = c.pose()?;
+    Ok(StampedPose {
+        stamp_ns,
+        pose,
+        z,
+        quaternion_norm,
+    })
 }
 
 /// `nav_msgs/msg/Odometry`: the header stamp and the pose (twist and covariances skipped).
 pub fn odometry(data: &[u8]) -> Result<StampedPose, String> {
     let mut c = Cdr::new(data)?;
     let stamp_ns = c.header()?;
-    c.string()?; // child_frame_id
-    let pose = c.pose()?;
-    c.skip_f64s(36)?; // pose covariance
-    c.vec3()?; // twist.linear
-    c.vec3()?; // twist.angular
-    c.skip_f64s(36)?; // twist covariance
-    Ok(StampedPose { stamp_ns, pose })
+    c.string("child_frame_id")?;
+    let (pose, z, quaternion_norm) = c.pose()?;
+    c.skip_f64s(36, "pose.covariance")?;
+    c.vec3("twist.twist.linear")?;
+    c.vec3("twist.twist.angular")?;
+    c.skip_f64s(36, "twist.covariance")?;
+    Ok(StampedPose {
+        stamp_ns,
+        pose,
+        z,
+        quaternion_norm,
+    })
 }
 
 /// `geometry_msgs/msg/Twist`: (linear.x, angular.z) = (v, ω).
 pub fn twist(data: &[u8]) -> Result<[f64; 2], String> {
     let mut c = Cdr::new(data)?;
-    let lin = c.vec3()?;
-    let ang = c.vec3()?;
+    let lin = c.vec3("linear")?;
+    let ang = c.vec3("angular")?;
+    // The unused four are checked too: a NaN there is a corrupt message.
+    for (v, k) in lin.iter().chain(&ang).zip([
+        "linear.x",
+        "linear.y",
+        "linear.z",
+        "angular.x",
+        "angular.y",
+        "angular.z",
+    ]) {
+        if !v.is_finite() {
+            return Err(format!("{k} is not a finite number ({v})"));
+        }
+    }
     Ok([lin[0], ang[2]])
 }
 
 /// `std_msgs/msg/Float64MultiArray` holding exactly `[left, right]` wheel speeds.
 pub fn wheel_array(data: &[u8]) -> Result<[f64; 2], String> {
     let mut c = Cdr::new(data)?;
-    let dims = c.u32()?;
+    let dims = c.u32("layout.dim")?;
+    // Bounded by the payload: each read past its end is an error.
     for _ in 0..dims {
-        c.string()?; // label
-        c.u32()?; // size
-        c.u32()?; // stride
+        c.string("layout.dim.label")?;
+        c.u32("layout.dim.size")?;
+        c.u32("layout.dim.stride")?;
     }
-    let offset = c.u32()? as usize;
-    let n = c.u32()? as usize;
+    let offset = c.u32("layout.data_offset")? as usize;
+    let n = c.u32("data")? as usize;
     if n.saturating_sub(offset) != 2 {
         return Err(format!(
-            "{n} values after data_offset {offset}: expected exactly two, [left, right] wheel speeds [rad/s]"
+            "data holds {n} values after layout.data_offset {offset}: it must hold exactly two, \
+             [left, right] wheel speeds [rad/s]"
         ));
     }
-    c.skip_f64s(offset)?;
-    Ok([c.f64()?, c.f64()?])
+    c.skip_f64s(offset, "data")?;
+    Ok([c.f64("data[left]")?, c.f64("data[right]")?])
 }
 
 #[cfg(test)]
@@ -244,7 +316,11 @@ mod tests {
             .collect();
         assert_eq!(twist(&bytes).unwrap(), [1.0, 6.0]);
         // Cut short: an error, not a panic.
-        assert!(twist(&bytes[..30]).unwrap_err().contains("payload ends"));
+        let e = twist(&bytes[..30]).unwrap_err();
+        assert!(
+            e.contains("payload ends") && e.contains("before angular.x"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -14,7 +14,8 @@ use std::io::Write as _;
 use std::path::Path;
 
 use super::{
-    Log, LogError, LogStart, Timed, check_log, check_series, pair_not_finite, pose_not_finite,
+    Bound, HEADING, Log, LogError, LogStart, POSITION, SPEED, TIME, Timed, WHEEL_SPEED, YAW_RATE,
+    check_log, check_series, show,
 };
 use crate::geometry::Pose;
 
@@ -52,13 +53,70 @@ pub fn write(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
 
 /// Read and check a CSV log.
 pub fn read(path: &Path, max_gap: f64) -> Result<Log, LogError> {
-    let text = std::fs::read_to_string(path)
+    let bytes = std::fs::read(path)
         .map_err(|e| LogError::new(path, "<file>", format!("cannot read the log: {e}")))?;
-    parse(path, &text, max_gap)
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        let good = &bytes[..e.valid_up_to()];
+        let line = 1 + good.iter().filter(|&&b| b == b'\n').count();
+        let col = 1 + good.len() - good.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        LogError::new(
+            path,
+            format!("line {line}"),
+            format!(
+                "is not UTF-8 text: byte 0x{:02x} at character {col} (is this a CSV file?)",
+                bytes[e.valid_up_to()]
+            ),
+        )
+    })?;
+    parse(path, text, max_gap)
 }
 
-/// Parse CSV log text; `path` names it in errors.
+/// A cell as a message shows it: escaped (an invisible character shows as
+/// `\u{200b}`), cut at 40 characters.
+fn shown(cell: &str) -> String {
+    let e: String = cell.escape_debug().collect();
+    if e.chars().count() > 40 {
+        format!("{}…", e.chars().take(40).collect::<String>())
+    } else {
+        e
+    }
+}
+
+/// The bound of a CSV log's column (see the module doc of [`super`]).
+fn bound_of(column: &str) -> Bound {
+    match column {
+        "t" => TIME,
+        "x" | "y" => POSITION,
+        "psi" => HEADING,
+        "wheel_left" | "wheel_right" => WHEEL_SPEED,
+        "v" => SPEED,
+        // `omega`, the only other column read as a number.
+        _ => YAW_RATE,
+    }
+}
+
+/// Parse CSV log text; `path` names it in errors. A leading byte-order mark
+/// (spreadsheets write one) is skipped.
 pub fn parse(path: &Path, text: &str, max_gap: f64) -> Result<Log, LogError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    for (i, l) in text.lines().enumerate() {
+        // A NUL or another control byte is invisible in a message: name it.
+        if let Some(c) = l
+            .chars()
+            .find(|&c| c.is_control() && c != '\t' && c != '\r')
+        {
+            let what = if c == '\0' {
+                "a NUL byte (is this a binary file?)".to_string()
+            } else {
+                format!("the control character U+{:04X}", c as u32)
+            };
+            return Err(LogError::new(
+                path,
+                format!("line {}", i + 1),
+                format!("contains {what}"),
+            ));
+        }
+    }
     let start = start_comment(path, text)?;
     let mut lines = text
         .lines()
@@ -75,7 +133,7 @@ pub fn parse(path: &Path, text: &str, max_gap: f64) -> Result<Log, LogError> {
             return Err(LogError::new(
                 path,
                 format!("line {header_line}"),
-                format!("column `{n}` appears twice in the header"),
+                format!("column `{}` appears twice in the header", shown(n)),
             ));
         }
     }
@@ -85,7 +143,11 @@ pub fn parse(path: &Path, text: &str, max_gap: f64) -> Result<Log, LogError> {
             .map(|w| format!("`{w}`"))
             .collect()
     };
-    let found = names.join(", ");
+    let found = names
+        .iter()
+        .map(|n| shown(n))
+        .collect::<Vec<_>>()
+        .join(", ");
     let need = missing(&["t", "x", "y", "psi"]);
     if !need.is_empty() {
         return Err(LogError::new(
@@ -142,22 +204,33 @@ pub fn parse(path: &Path, text: &str, max_gap: f64) -> Result<Log, LogError> {
                 ),
             ));
         }
+        // A number within its column's bound.
         let num = |i: usize| -> Result<f64, LogError> {
-            let v: f64 = cells[i].parse().map_err(|_| {
-                LogError::new(
-                    path,
-                    format!("line {line}"),
-                    format!("column `{}`: `{}` is not a number", names[i], cells[i]),
-                )
-            })?;
-            if !v.is_finite() {
-                return Err(LogError::new(
-                    path,
-                    format!("line {line}"),
-                    format!("column `{}` is {v}, not a finite number", names[i]),
-                ));
+            let err = |r: String| LogError::new(path, format!("line {line}"), r);
+            let name = names[i];
+            let cell = cells[i];
+            if cell.is_empty() {
+                return Err(err(format!("column `{name}` is empty: a number is needed")));
             }
-            Ok(v)
+            let v: f64 = cell.parse().map_err(|_| {
+                err(format!(
+                    "column `{name}`: `{}` is not a number",
+                    shown(cell)
+                ))
+            })?;
+            if v.is_infinite() && !cell.to_ascii_lowercase().contains("inf") {
+                return Err(err(format!(
+                    "column `{name}`: `{}` is too large to be a finite number",
+                    shown(cell)
+                )));
+            }
+            if !v.is_finite() {
+                return Err(err(format!("column `{name}` is {v}, not a finite number")));
+            }
+            match bound_of(name).check(&format!("column `{name}`"), v) {
+                Some(r) => Err(err(r)),
+                None => Ok(v),
+            }
         };
         let t = num(ct)?;
         line_of.push(line);
@@ -185,8 +258,11 @@ pub fn parse(path: &Path, text: &str, max_gap: f64) -> Result<Log, LogError> {
                         path,
                         format!("line {line}"),
                         format!(
-                            "column `{}`: `{}` is not an integer count",
-                            names[i], cells[i]
+                            "column `{}`: `{}` is not an integer count of encoder ticks \
+                             (a whole number within ±{})",
+                            names[i],
+                            shown(cells[i]),
+                            show(i64::MAX as f64)
                         ),
                     )
                 })?;
@@ -195,8 +271,9 @@ pub fn parse(path: &Path, text: &str, max_gap: f64) -> Result<Log, LogError> {
         }
     }
     let at = |i: usize| format!("line {}", line_of[i]);
-    // Every series shares the rows' times: checking the poses checks them all.
-    check_series(path, &poses, pose_not_finite, max_gap, at)?;
+    // Every series shares the rows' times: checking the poses' times checks
+    // them all (the values were checked as they were read).
+    check_series(path, &poses, |_| None, max_gap, at)?;
     let log = Log {
         source: path.to_path_buf(),
         poses,
@@ -204,16 +281,8 @@ pub fn parse(path: &Path, text: &str, max_gap: f64) -> Result<Log, LogError> {
         twist: twist_cols.map(|_| twist),
         ticks: tick_cols.map(|_| ticks),
         start,
+        warnings: Vec::new(),
     };
-    for s in [&log.wheels, &log.twist].into_iter().flatten() {
-        check_series(
-            path,
-            s,
-            pair_not_finite(["command", "command"]),
-            max_gap,
-            at,
-        )?;
-    }
     check_log(&log)?;
     Ok(log)
 }

@@ -3,9 +3,12 @@
 //! [`cdr`]). Replay and calibration work on a [`Log`], whatever its format.
 //!
 //! Times are seconds on the log's own clock (CSV: the `t` column; bags: since
-//! the first pose's stamp). Every reader checks what it reads: finite values,
-//! strictly increasing time per series, no gap above a limit; a bad log is a
-//! [`LogError`] naming the file, the row or message, and the reason.
+//! the first pose's stamp). Every reader checks what it reads: finite values
+//! within the [`Bound`]s of a plausible robot and arena, strictly increasing
+//! time per series, no gap above a limit; a bad log is a [`LogError`] naming
+//! the file, the row or message, the field and the reason. What a reader
+//! corrects rather than refuses (a bag's non-unit quaternions) is said once
+//! per log in [`Log::warnings`].
 
 pub mod bag;
 pub mod cdr;
@@ -21,6 +24,104 @@ use crate::plant::PlantCommand;
 
 /// Largest gap allowed between two samples of a series [s] (default of `--max-gap`).
 pub const DEFAULT_MAX_GAP: f64 = 1.0;
+/// The largest `--max-gap` (`[log] max_gap`) accepted [s]: a replay runs the
+/// plants through every gap, and a robot unobserved for over a minute is not
+/// a log to replay.
+pub const MAX_MAX_GAP: f64 = 60.0;
+
+/// A number as a person reads it in a message: Rust's shortest round-trip text
+/// between 1e-4 and 1e6 in magnitude (and 0), `{:e}` outside (`1e300`, not 301
+/// digits; `1e-300`, not 300 zeros).
+pub fn show(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() || a == 0.0 || (1e-4..1e6).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// A number to `decimals` decimals, `{:e}` past 1e6 in magnitude.
+pub fn show_fixed(v: f64, decimals: usize) -> String {
+    if v.abs() < 1e6 || !v.is_finite() {
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+fn show_s(v: f64) -> String {
+    show_fixed(v, 3)
+}
+
+/// How far a logged quantity may go before the log is refused: well past any
+/// wheeled robot and any arena (these catch corrupt values, 1e300 or a wrong
+/// unit by a factor of 1e6, not a fast robot).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    /// Largest magnitude accepted.
+    pub limit: f64,
+    pub unit: &'static str,
+    /// What a value past the limit would be, for the message.
+    pub what: &'static str,
+}
+
+/// Positions x, y (and a bag's z) [m]: a 20 km square arena.
+pub const POSITION: Bound = Bound {
+    limit: 1e4,
+    unit: "m",
+    what: "beyond any plausible arena",
+};
+/// A CSV log's heading ψ [rad] (unwrapped headings are fine: 1e6 rad is
+/// 160 000 turns, where f64 still resolves 1e-10 rad).
+pub const HEADING: Bound = Bound {
+    limit: 1e6,
+    unit: "rad",
+    what: "more turns than any run",
+};
+/// A CSV log's time column [s]: Unix time in seconds (1.7e9) fits, nanoseconds do not.
+pub const TIME: Bound = Bound {
+    limit: 1e10,
+    unit: "s",
+    what: "over 300 years (is the column in seconds?)",
+};
+/// Wheel-speed set-points [rad/s]: a 2 cm wheel at 20 m/s.
+pub const WHEEL_SPEED: Bound = Bound {
+    limit: 1e3,
+    unit: "rad/s",
+    what: "faster than any robot's wheel",
+};
+/// Forward speed commands v [m/s].
+pub const SPEED: Bound = Bound {
+    limit: 1e2,
+    unit: "m/s",
+    what: "faster than any wheeled robot",
+};
+/// Yaw-rate commands ω [rad/s].
+pub const YAW_RATE: Bound = Bound {
+    limit: 1e3,
+    unit: "rad/s",
+    what: "faster than any robot turns",
+};
+
+impl Bound {
+    /// `None` if `v` is a finite number within the bound, else why not, naming `field`.
+    pub fn check(&self, field: &str, v: f64) -> Option<String> {
+        if !v.is_finite() {
+            return Some(format!("{field} is not a finite number ({v})"));
+        }
+        (v.abs() > self.limit).then(|| {
+            format!(
+                "{field} = {} {} is {}: the limit is ±{} {}",
+                show(v),
+                self.unit,
+                self.what,
+                show(self.limit),
+                self.unit
+            )
+        })
+    }
+}
 
 /// A bad log: which file, where in it, and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -64,6 +165,9 @@ pub struct Log {
     pub ticks: Option<Vec<Timed<[i64; 2]>>>,
     /// How the robot was moving at the first pose.
     pub start: LogStart,
+    /// What the reader corrected rather than refused, one line per kind (not
+    /// per sample), for a person: the command line prints them as warnings.
+    pub warnings: Vec<String>,
 }
 
 /// How the robot was moving at a log's first pose: what a replay from there
@@ -102,7 +206,16 @@ impl std::str::FromStr for LogStart {
         Self::ALL
             .into_iter()
             .find(|v| v.name() == s)
-            .ok_or_else(|| format!("`{s}` is not a start: use rest, moving or auto"))
+            .ok_or_else(|| {
+                if s.is_empty() {
+                    "no start given: use rest, moving or auto".to_string()
+                } else {
+                    format!(
+                        "`{}` is not a start: use rest, moving or auto",
+                        s.escape_debug()
+                    )
+                }
+            })
     }
 }
 
@@ -140,6 +253,16 @@ impl LogSpec {
     pub fn validate(&self, c: &crate::error::Checker<'_>) -> Result<(), crate::error::ConfigError> {
         if let Some(g) = self.max_gap {
             c.positive("log.max_gap", g)?;
+            if g > MAX_MAX_GAP {
+                return Err(c.err(
+                    "log.max_gap",
+                    format!(
+                        "{} s is longer than the {} s allowed",
+                        show(g),
+                        show(MAX_MAX_GAP)
+                    ),
+                ));
+            }
         }
         if let Some(r) = self.command_wheel_radius {
             c.positive("log.command_wheel_radius", r)?;
@@ -173,6 +296,7 @@ impl Log {
         let is_csv = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+        Self::check_max_gap(path, spec)?;
         let mut log = if is_csv {
             csv::read(path, spec.max_gap())
         } else {
@@ -182,6 +306,23 @@ impl Log {
             log.start = s;
         }
         Ok(log)
+    }
+
+    /// Check a spec's `max_gap` (a library caller's, not validated as a scenario's).
+    fn check_max_gap(path: &Path, spec: &LogSpec) -> Result<f64, LogError> {
+        let g = spec.max_gap();
+        if !(g > 0.0 && g <= MAX_MAX_GAP) {
+            return Err(LogError::new(
+                path,
+                "max_gap",
+                format!(
+                    "the largest gap allowed must be a number of seconds above 0 and at most {}, got {}",
+                    show(MAX_MAX_GAP),
+                    show(g)
+                ),
+            ));
+        }
+        Ok(g)
     }
 
     /// Time of the first measured pose: the replay starts there.
@@ -270,33 +411,27 @@ impl Log {
             } else {
                 LogStart::Auto
             },
+            warnings: self.warnings.clone(),
         }
     }
 }
 
-/// Check one series: finite values, strictly increasing time, gaps ≤ `max_gap`.
+/// Check one series: its values (`check` returns why a value is refused,
+/// naming its field), finite strictly increasing times, gaps ≤ `max_gap`.
 /// `at(i)` names sample i (a line, a message) in errors.
 pub(crate) fn check_series<T>(
     file: &Path,
     series: &[Timed<T>],
-    finite: impl Fn(&T) -> Option<&'static str>,
+    check: impl Fn(&T) -> Option<String>,
     max_gap: f64,
     at: impl Fn(usize) -> String,
 ) -> Result<(), LogError> {
     for (i, s) in series.iter().enumerate() {
-        if !s.t.is_finite() {
-            return Err(LogError::new(
-                file,
-                at(i),
-                format!("time {} is not finite", s.t),
-            ));
+        if let Some(r) = TIME.check("time", s.t) {
+            return Err(LogError::new(file, at(i), r));
         }
-        if let Some(field) = finite(&s.value) {
-            return Err(LogError::new(
-                file,
-                at(i),
-                format!("{field} is not a finite number"),
-            ));
+        if let Some(r) = check(&s.value) {
+            return Err(LogError::new(file, at(i), r));
         }
         if i > 0 {
             let prev = series[i - 1].t;
@@ -306,7 +441,8 @@ pub(crate) fn check_series<T>(
                     at(i),
                     format!(
                         "time {} s does not come after the previous sample's {} s (time must increase)",
-                        s.t, prev
+                        show(s.t),
+                        show(prev)
                     ),
                 ));
             }
@@ -315,10 +451,10 @@ pub(crate) fn check_series<T>(
                     file,
                     at(i),
                     format!(
-                        "gap of {:.3} s after t = {} s is longer than the limit of {} s (--max-gap)",
-                        s.t - prev,
-                        prev,
-                        max_gap
+                        "gap of {} s after time {} s is longer than the limit of {} s (--max-gap)",
+                        show_s(s.t - prev),
+                        show(prev),
+                        show(max_gap)
                     ),
                 ));
             }
@@ -327,19 +463,12 @@ pub(crate) fn check_series<T>(
     Ok(())
 }
 
-/// The first non-finite field of a pose.
-pub(crate) fn pose_not_finite(p: &Pose) -> Option<&'static str> {
-    [("x", p.x), ("y", p.y), ("psi", p.psi)]
-        .into_iter()
-        .find(|(_, v)| !v.is_finite())
-        .map(|(k, _)| k)
-}
-
-/// The first non-finite entry of a command pair named `names`.
-pub(crate) fn pair_not_finite(
+/// Why a command pair named `names` is refused, if it is: each entry within its bound.
+pub(crate) fn pair_check(
     names: [&'static str; 2],
-) -> impl Fn(&[f64; 2]) -> Option<&'static str> {
-    move |v| (0..2).find(|&i| !v[i].is_finite()).map(|i| names[i])
+    bounds: [Bound; 2],
+) -> impl Fn(&[f64; 2]) -> Option<String> {
+    move |v| (0..2).find_map(|i| bounds[i].check(names[i], v[i]))
 }
 
 /// Checks shared by every format once the series are read.
@@ -428,6 +557,7 @@ impl Log {
             ticks: None,
             // A garcia-twin run starts at rest (`run --log` writes `# start = rest`).
             start: LogStart::Rest,
+            warnings: Vec::new(),
         }
     }
 }

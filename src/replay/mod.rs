@@ -30,7 +30,7 @@ pub mod recording;
 use anyhow::{Context, Result, bail};
 
 use crate::geometry::{Pose, wrap_angle};
-use crate::log::{CommandConversion, Log, LogStart, Timed};
+use crate::log::{CommandConversion, Log, LogStart, Timed, show, show_fixed};
 use crate::metrics::rms;
 use crate::open_loop::simulate;
 use crate::plant::PlantCommand;
@@ -55,6 +55,76 @@ pub const REST_YAW_RATE: f64 = 2e-2;
 pub const BURN_IN_S: f64 = 1.0;
 /// Default horizons of `replay` [s].
 pub const DEFAULT_HORIZONS: [f64; 3] = [1.0, 5.0, 10.0];
+/// The shortest horizon is this many pose periods of a log (and at least the
+/// anchor fit's window, 2 × [`ANCHOR_HALF_WINDOW`]): a window must hold enough
+/// poses to say anything, and each window costs a [`BURN_IN_S`] burn-in, so a
+/// horizon of a few milliseconds would run for minutes.
+pub const MIN_HORIZON_POSE_PERIODS: f64 = 5.0;
+/// The longest horizon accepted [s] (longer than any log: one window, or none).
+pub const MAX_HORIZON_S: f64 = 1e6;
+/// Most horizons in one replay (each replays the whole log again in windows).
+pub const MAX_HORIZONS: usize = 20;
+
+/// The median interval between a log's poses [s].
+pub fn pose_period(log: &Log) -> f64 {
+    let mut d: Vec<f64> = log.poses.windows(2).map(|w| w[1].t - w[0].t).collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2]
+}
+
+/// The shortest horizon (replay's windows, calibration's segments) that `logs`
+/// allow [s]: [`MIN_HORIZON_POSE_PERIODS`] median pose periods of the most
+/// sparsely sampled log, and at least the anchor fit's window.
+pub fn shortest_horizon(logs: &[&Log]) -> f64 {
+    logs.iter()
+        .map(|l| MIN_HORIZON_POSE_PERIODS * pose_period(l))
+        .fold(2.0 * ANCHOR_HALF_WINDOW, f64::max)
+}
+
+/// Check a horizon of `flag` (`--horizons`, `--horizon`) against `logs`:
+/// a number of seconds from [`shortest_horizon`] to [`MAX_HORIZON_S`].
+pub fn check_horizon(flag: &str, h: f64, logs: &[&Log]) -> Result<()> {
+    if !(h.is_finite() && h > 0.0) {
+        bail!(
+            "{flag}: a horizon must be a positive number of seconds, got {}",
+            show(h)
+        );
+    }
+    if h > MAX_HORIZON_S {
+        bail!(
+            "{flag}: a horizon of {} s is longer than the {} s allowed",
+            show(h),
+            show(MAX_HORIZON_S)
+        );
+    }
+    let shortest = shortest_horizon(logs);
+    if h < shortest {
+        // Name the log that sets it.
+        let which = logs
+            .iter()
+            .max_by(|a, b| pose_period(a).total_cmp(&pose_period(b)))
+            .map(|l| {
+                format!(
+                    "; {} has a pose every {} s",
+                    l.source.display(),
+                    show_fixed(pose_period(l), 4)
+                )
+            })
+            .unwrap_or_default();
+        bail!(
+            "{flag}: a horizon of {} s is too short: the shortest allowed is {} s \
+             ({} pose periods, and at least the {} s of the fit that anchors each window{which})",
+            show(h),
+            show_fixed(shortest, 3),
+            MIN_HORIZON_POSE_PERIODS,
+            2.0 * ANCHOR_HALF_WINDOW
+        );
+    }
+    Ok(())
+}
 
 /// What a replay is given: the robot, its world, the sensor delay and the
 /// conversion the robot's driver applies to (v, ω) commands.
@@ -108,6 +178,16 @@ pub enum Start {
 pub enum PlantKind {
     Twin,
     Kinematic,
+}
+
+impl PlantKind {
+    /// The plant's name in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Twin => "twin",
+            Self::Kinematic => "kinematic",
+        }
+    }
 }
 
 /// A log ready for replay: its commands as plant commands.
@@ -236,8 +316,10 @@ pub fn predict(
     };
     if out.len() < query.len() {
         bail!(
-            "the {kind:?} plant's pose became non-finite after log time {:.3} s",
-            query.get(out.len()).copied().unwrap_or(t0)
+            "{}: the {} plant's pose became non-finite after log time {} s",
+            prepared.log.source.display(),
+            kind.name(),
+            show_fixed(query.get(out.len()).copied().unwrap_or(t0), 3)
         );
     }
     Ok(out)
@@ -387,14 +469,16 @@ pub fn track(model: &ReplayModel, prepared: &Prepared<'_>) -> Result<Track> {
 pub fn windows(prepared: &Prepared<'_>, horizon: f64) -> Vec<(f64, usize)> {
     let mut out = Vec::new();
     let mut t0 = prepared.log.start();
+    let mut i0 = 0;
     loop {
-        // Print round-off in the log's times must not skip a sample.
-        let i = prepared.index_at(t0 + horizon - 1e-9);
+        // Print round-off in the log's times must not skip a sample; a window
+        // ends at least one pose after its start, so the loop ends.
+        let i = prepared.index_at(t0 + horizon - 1e-9).max(i0 + 1);
         if i >= prepared.times.len() {
             return out;
         }
         out.push((t0, i));
-        t0 = prepared.times[i];
+        (t0, i0) = (prepared.times[i], i);
     }
 }
 
@@ -454,10 +538,14 @@ fn errors(
 
 /// Replay a log on both plants: the whole track and the horizon errors.
 pub fn replay(model: &ReplayModel, log: &Log, horizons: &[f64]) -> Result<(ReplayReport, Track)> {
+    if horizons.len() > MAX_HORIZONS {
+        bail!(
+            "--horizons: {} horizons; at most {MAX_HORIZONS} are allowed",
+            horizons.len()
+        );
+    }
     for &h in horizons {
-        if !(h.is_finite() && h > 0.0) {
-            bail!("a horizon must be a positive number of seconds, got {h}");
-        }
+        check_horizon("--horizons", h, &[log])?;
     }
     let prepared = Prepared::new(log, model.conv);
     let tr = track(model, &prepared).context("replay from the log's first pose")?;
@@ -470,36 +558,68 @@ pub fn replay(model: &ReplayModel, log: &Log, horizons: &[f64]) -> Result<(Repla
         twin: errors(model, &prepared, &tr, PlantKind::Twin, horizons)?,
         kinematic: errors(model, &prepared, &tr, PlantKind::Kinematic, horizons)?,
     };
+    // The JSON report writes a non-finite number as null: never let one through.
+    for (kind, e) in [
+        (PlantKind::Twin, &report.twin),
+        (PlantKind::Kinematic, &report.kinematic),
+    ] {
+        let all = [
+            e.final_position_m,
+            e.rms_position_m,
+            e.max_position_m,
+            e.rms_heading_rad,
+            e.max_heading_rad,
+        ]
+        .into_iter()
+        .chain(e.horizons.iter().flat_map(|h| {
+            [
+                h.rms_position_m,
+                h.max_position_m,
+                h.rms_heading_rad,
+                h.max_heading_rad,
+            ]
+            .into_iter()
+            .flatten()
+        }));
+        if all.into_iter().any(|v| !v.is_finite()) {
+            bail!(
+                "{}: the {} plant's replay error is not a finite number",
+                log.source.display(),
+                kind.name()
+            );
+        }
+    }
     Ok((report, tr))
 }
 
 impl ReplayReport {
     /// A few lines for a person.
     pub fn human(&self) -> String {
+        let f2 = |v: f64| show_fixed(v, 2);
         let mut s = format!(
-            "log {}: {:.2} s, {} poses, {} commands, latency {:.1} ms\n",
+            "log {}: {} s, {} poses, {} commands, latency {} ms\n",
             self.log,
-            self.duration_s,
+            f2(self.duration_s),
             self.poses,
             self.commands,
-            self.latency_s * 1e3
+            show_fixed(self.latency_s * 1e3, 1)
         );
         s += "  plant      | whole log: final / rms / max position [mm], rms heading [mrad]";
         for h in &self.twin.horizons {
-            s += &format!(" | at {} s: rms position [mm] (windows)", h.horizon_s);
+            s += &format!(" | at {} s: rms position [mm] (windows)", show(h.horizon_s));
         }
         s += "\n";
         for (name, e) in [("twin", &self.twin), ("kinematic", &self.kinematic)] {
             s += &format!(
-                "  {name:<10} | {:.2} / {:.2} / {:.2}, {:.2}",
-                e.final_position_m * 1e3,
-                e.rms_position_m * 1e3,
-                e.max_position_m * 1e3,
-                e.rms_heading_rad * 1e3
+                "  {name:<10} | {} / {} / {}, {}",
+                f2(e.final_position_m * 1e3),
+                f2(e.rms_position_m * 1e3),
+                f2(e.max_position_m * 1e3),
+                f2(e.rms_heading_rad * 1e3)
             );
             for h in &e.horizons {
                 match h.rms_position_m {
-                    Some(v) => s += &format!(" | {:.2} ({})", v * 1e3, h.windows),
+                    Some(v) => s += &format!(" | {} ({})", f2(v * 1e3), h.windows),
                     None => s += " | — (log too short)",
                 }
             }

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod bag;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Output};
 
@@ -231,4 +233,34 @@ pub fn wheel_series() -> Vec<String> {
     }
     v.push("loads/caster".into());
     v
+}
+
+/// The Rust type names and serde phrases in a message meant for a person
+/// (`u32`, `f64`, `usize`, `struct`, "invalid type", …): none should be there.
+pub fn rust_type_names(msg: &str) -> Vec<String> {
+    const TYPES: [&str; 17] = [
+        "u8", "u16", "u32", "u64", "u128", "usize", "i8", "i16", "i32", "i64", "i128", "isize",
+        "f32", "f64", "struct", "enum", "bool",
+    ];
+    const PHRASES: [&str; 6] = [
+        "invalid type",
+        "expected struct",
+        "expected a sequence",
+        "invalid float literal",
+        "invalid digit",
+        "target type",
+    ];
+    let mut found: Vec<String> = msg
+        .split(|c: char| !c.is_ascii_alphanumeric() && c != '_')
+        .filter(|w| TYPES.contains(w))
+        .map(str::to_owned)
+        .collect();
+    let lower = msg.to_lowercase();
+    found.extend(
+        PHRASES
+            .iter()
+            .filter(|p| lower.contains(*p))
+            .map(|p| p.to_string()),
+    );
+    found
 }
