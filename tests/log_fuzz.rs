@@ -108,7 +108,16 @@ fn judge_error(case: &Case, e: &LogError) -> Result<(), String> {
 /// -0 for a 0, gives the same log: it is not replayed again).
 fn run_case(case: &Case, model: &ReplayModel, seen: &mut Vec<Log>) -> Result<bool, String> {
     std::fs::write(&case.file, &case.content).unwrap();
-    match Log::read(&case.file, &case.spec) {
+    let read = Log::read(&case.file, &case.spec);
+    if std::env::var_os("LOG_FUZZ_SHOW").is_some() {
+        // For a person reviewing the messages: `LOG_FUZZ_SHOW=1 cargo test … -- --nocapture`.
+        eprintln!(
+            "{}: {:?}",
+            case.name,
+            read.as_ref().map(|_| "read").map_err(|e| e.to_string())
+        );
+    }
+    match read {
         Err(e) => judge_error(case, &e)
             .map(|_| false)
             .map_err(|w| format!("{w}: {e}")),
@@ -303,11 +312,18 @@ const TWIST_F64: [&str; 6] = [
     "angular.z",
 ];
 
-#[test]
-fn every_field_of_a_bag_set_to_any_value_is_refused_with_its_place_or_replays_finite() {
-    let base = bag::arc(0.5, 1.0);
-    let dir = scratch("fuzz-bag");
-    let file = dir.join("fuzz.mcap");
+/// The fuzz cases of one bag: every field of the first, a middle and the last
+/// pose and command, and their receive times. `cmd_u32` are the commands'
+/// 32-bit fields (a Float64MultiArray's layout).
+fn bag_cases(
+    name: &str,
+    base: &[Msg],
+    cmd_topic: &str,
+    cmd_f64: &[&str],
+    cmd_u32: &[&str],
+) -> Vec<Case> {
+    let dir = scratch(&format!("fuzz-bag-{name}"));
+    let file = dir.join(format!("{name}.mcap"));
     let of = |topic: &str| -> Vec<usize> {
         let idx: Vec<usize> = (0..base.len())
             .filter(|&i| base[i].topic == topic)
@@ -327,11 +343,11 @@ fn every_field_of_a_bag_set_to_any_value_is_refused_with_its_place_or_replays_fi
         std::fs::read(&tmp).unwrap()
     };
     let mut cases = Vec::new();
-    let mut push = |name: String, msgs: Vec<Msg>, i: usize, field: Vec<String>, receive: bool| {
+    let mut push = |what: String, msgs: Vec<Msg>, i: usize, field: Vec<String>, receive: bool| {
         let k = nth(i);
         let topic = &base[i].topic;
         cases.push(Case {
-            name,
+            name: format!("{name}: {topic} message {} {what}", k + 1),
             file: file.clone(),
             spec: LogSpec {
                 receive_time: receive,
@@ -347,46 +363,65 @@ fn every_field_of_a_bag_set_to_any_value_is_refused_with_its_place_or_replays_fi
             },
         });
     };
-    for topic in ["/mocap", "/cmd_vel"] {
-        let names: &[&str] = if topic == "/mocap" {
-            &POSE_F64
-        } else {
-            &TWIST_F64
-        };
+    // The reason names the field, or what it is part of.
+    let field_of = |name: &str| -> Vec<String> {
+        let mut f = vec![name.to_string()];
+        if let Some((head, _)) = name.rsplit_once('.') {
+            f.push(head.to_string());
+        }
+        if let Some((head, _)) = name.split_once(['.', '[']) {
+            f.push(head.to_string());
+        }
+        f
+    };
+    for (topic, f64s, u32s) in [
+        (
+            "/mocap",
+            &POSE_F64[..],
+            &["header.stamp.sec", "header.stamp.nanosec"][..],
+        ),
+        (cmd_topic, cmd_f64, cmd_u32),
+    ] {
         for i in of(topic) {
-            for name in names {
-                // The reason names the field, or the quaternion as a whole.
-                let field: Vec<String> = vec![
-                    name.to_string(),
-                    name.rsplit_once('.').unwrap().0.to_string(),
-                ];
+            for name in f64s {
                 for v in VALUES {
-                    let mut msgs = base.clone();
+                    let mut msgs = base.to_vec();
                     msgs[i].set_f64(name, v);
-                    push(
-                        format!("{topic} message {i} {name} = {v:e}"),
-                        msgs,
-                        i,
-                        field.clone(),
-                        false,
-                    );
+                    push(format!("{name} = {v:e}"), msgs, i, field_of(name), false);
                 }
-                let mut msgs = base.clone();
+            }
+            for name in u32s {
+                let values = [
+                    0,
+                    1,
+                    2,
+                    3,
+                    999_999_999,
+                    1_000_000_000,
+                    i32::MAX as u32,
+                    i32::MIN as u32,
+                    u32::MAX,
+                ];
+                for v in values {
+                    let mut msgs = base.to_vec();
+                    msgs[i].set_u32(name, v);
+                    // A stamp moved makes a time out of order, or a gap.
+                    let mut f = field_of(name);
+                    f.push("time".into());
+                    push(format!("{name} = {v}"), msgs, i, f, false);
+                }
+            }
+            for name in f64s.iter().chain(u32s) {
+                let mut msgs = base.to_vec();
                 msgs[i].cut_before(name);
-                push(
-                    format!("{topic} message {i} cut before {name}"),
-                    msgs,
-                    i,
-                    field.clone(),
-                    false,
-                );
+                push(format!("cut before {name}"), msgs, i, field_of(name), false);
             }
             // The receive time (of the poses, read as their times).
             for t in [0, 1, bag::T0_NS - 1, 1 << 63, u64::MAX] {
-                let mut msgs = base.clone();
+                let mut msgs = base.to_vec();
                 msgs[i].log_time = t;
                 push(
-                    format!("{topic} message {i} log time {t}"),
+                    format!("log time {t}"),
                     msgs,
                     i,
                     vec!["time".into()],
@@ -395,39 +430,19 @@ fn every_field_of_a_bag_set_to_any_value_is_refused_with_its_place_or_replays_fi
             }
         }
     }
-    // The header stamp of the poses.
-    for i in of("/mocap") {
-        for name in ["header.stamp.sec", "header.stamp.nanosec"] {
-            for v in [
-                0,
-                1,
-                999_999_999,
-                1_000_000_000,
-                i32::MAX as u32,
-                i32::MIN as u32,
-                u32::MAX,
-            ] {
-                let mut msgs = base.clone();
-                msgs[i].set_u32(name, v);
-                push(
-                    format!("/mocap message {i} {name} = {v}"),
-                    msgs,
-                    i,
-                    vec!["time".into(), "stamp".into()],
-                    false,
-                );
-            }
-            let mut msgs = base.clone();
-            msgs[i].cut_before(name);
-            push(
-                format!("/mocap message {i} cut before {name}"),
-                msgs,
-                i,
-                vec![name.into()],
-                false,
-            );
-        }
-    }
+    cases
+}
+
+#[test]
+fn every_field_of_a_bag_set_to_any_value_is_refused_with_its_place_or_replays_finite() {
+    let mut cases = bag_cases("twist", &bag::arc(0.5, 1.0), "/cmd_vel", &TWIST_F64, &[]);
+    cases.extend(bag_cases(
+        "wheels",
+        &bag::arc_wheels(0.5),
+        "/wheels",
+        &["data[left]", "data[right]"],
+        &["layout.dim", "layout.data_offset", "data.size"],
+    ));
     let (n, accepted) = run_all(cases, model());
     assert!(accepted > 0 && accepted < n, "{accepted} of {n} accepted");
 }

@@ -587,7 +587,7 @@ fn non_unit_quaternions_are_normalised_with_one_warning() {
     assert!(
         w.contains("tripled.mcap")
             && w.contains("201 of 201 orientations on /mocap are not unit quaternions")
-            && w.contains("norm from 3 to 3")
+            && w.contains("norm from 3.0000 to 3.0000")
             && w.contains("first at message 1 on /mocap"),
         "{w}"
     );
@@ -615,7 +615,14 @@ fn non_unit_quaternions_are_normalised_with_one_warning() {
     let (vb, eb) = run(&tripled);
     assert_eq!(ea.matches("warning:").count(), 0, "{ea}");
     assert_eq!(eb.matches("warning:").count(), 1, "{eb}");
-    assert_eq!(va["twin"], vb["twin"]);
+    // The same replay, to round-off in the yaw of the normalised quaternions.
+    for k in ["rms_position_m", "max_position_m", "rms_heading_rad"] {
+        let (a, b) = (
+            va["twin"][k].as_f64().unwrap(),
+            vb["twin"][k].as_f64().unwrap(),
+        );
+        assert!((a - b).abs() <= 1e-9 * a.abs().max(1e-6), "{k}: {a} vs {b}");
+    }
 }
 
 #[test]

@@ -309,8 +309,8 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
              (norm from {} to {}, first at {}); the reader normalises them",
             file.display(),
             poses.len(),
-            crate::log::show(norms.0),
-            crate::log::show(norms.1),
+            crate::log::show_fixed(norms.0, 4),
+            crate::log::show_fixed(norms.1, 4),
             pose_at(i, pose_topic.messages[i].0)
         ));
     }

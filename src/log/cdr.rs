@@ -254,18 +254,26 @@ pub fn twist(data: &[u8]) -> Result<[f64; 2], String> {
 pub fn wheel_array(data: &[u8]) -> Result<[f64; 2], String> {
     let mut c = Cdr::new(data)?;
     let dims = c.u32("layout.dim")?;
+    // A wrong count of dimensions shows as a payload too short further on: say it.
+    let said = |e: String| {
+        if dims == 0 {
+            e
+        } else {
+            format!("{e} (after the {dims} dimensions that layout.dim gives)")
+        }
+    };
     // Bounded by the payload: each read past its end is an error.
     for _ in 0..dims {
-        c.string("layout.dim.label")?;
-        c.u32("layout.dim.size")?;
-        c.u32("layout.dim.stride")?;
+        c.string("layout.dim.label").map_err(said)?;
+        c.u32("layout.dim.size").map_err(said)?;
+        c.u32("layout.dim.stride").map_err(said)?;
     }
-    let offset = c.u32("layout.data_offset")? as usize;
-    let n = c.u32("data")? as usize;
+    let offset = c.u32("layout.data_offset").map_err(said)? as usize;
+    let n = c.u32("data").map_err(said)? as usize;
     if n.saturating_sub(offset) != 2 {
         return Err(format!(
-            "data holds {n} values after layout.data_offset {offset}: it must hold exactly two, \
-             [left, right] wheel speeds [rad/s]"
+            "data holds {n} values and layout.data_offset skips {offset}: the values after \
+             the offset must be exactly two, [left, right] wheel speeds [rad/s]"
         ));
     }
     c.skip_f64s(offset, "data")?;

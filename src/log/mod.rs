@@ -54,6 +54,20 @@ fn show_s(v: f64) -> String {
     show_fixed(v, 3)
 }
 
+/// A log time [s] as a person reads it: to the nanosecond at most, without
+/// trailing zeros (`0.242`, not the `0.24200000000000002` of a difference of
+/// stamps), `{:e}` outside 1e-4 … 1e6.
+pub fn show_time(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || (1e-4..1e6).contains(&a) {
+        let t = format!("{v:.9}");
+        let t = t.trim_end_matches('0').trim_end_matches('.');
+        if t == "-0" { "0".into() } else { t.to_string() }
+    } else {
+        show(v)
+    }
+}
+
 /// How far a logged quantity may go before the log is refused: well past any
 /// wheeled robot and any arena (these catch corrupt values, 1e300 or a wrong
 /// unit by a factor of 1e6, not a fast robot).
@@ -441,8 +455,8 @@ pub(crate) fn check_series<T>(
                     at(i),
                     format!(
                         "time {} s does not come after the previous sample's {} s (time must increase)",
-                        show(s.t),
-                        show(prev)
+                        show_time(s.t),
+                        show_time(prev)
                     ),
                 ));
             }
@@ -453,7 +467,7 @@ pub(crate) fn check_series<T>(
                     format!(
                         "gap of {} s after time {} s is longer than the limit of {} s (--max-gap)",
                         show_s(s.t - prev),
-                        show(prev),
+                        show_time(prev),
                         show(max_gap)
                     ),
                 ));
@@ -558,6 +572,86 @@ impl Log {
             // A garcia-twin run starts at rest (`run --log` writes `# start = rest`).
             start: LogStart::Rest,
             warnings: Vec::new(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_in_messages_are_short_at_any_size() {
+        for (v, want) in [
+            (0.0, "0"),
+            (0.5, "0.5"),
+            (123456.25, "123456.25"),
+            (1e6, "1e6"),
+            (-1e300, "-1e300"),
+            (1e-300, "1e-300"),
+            (f64::NAN, "NaN"),
+            (f64::NEG_INFINITY, "-inf"),
+        ] {
+            assert_eq!(show(v), want);
+        }
+        assert_eq!(show_fixed(3.0501, 3), "3.050");
+        assert_eq!(show_fixed(9.9999999998e8, 3), "9.9999999998e8");
+        for (v, want) in [
+            (0.24200000000000002, "0.242"),
+            (0.999999999, "0.999999999"),
+            (2.0, "2"),
+            (-0.0, "0"),
+            (3e-9, "3e-9"),
+            (1.7e9, "1.7e9"),
+        ] {
+            assert_eq!(show_time(v), want);
+        }
+    }
+
+    #[test]
+    fn bounds_refuse_past_their_limit_and_non_finite_values() {
+        assert_eq!(POSITION.check("x", 1e4), None);
+        assert_eq!(POSITION.check("x", -1e4), None);
+        assert_eq!(
+            POSITION.check("x", 1e300).unwrap(),
+            "x = 1e300 m is beyond any plausible arena: the limit is ±10000 m"
+        );
+        assert_eq!(
+            SPEED.check("v", f64::NAN).unwrap(),
+            "v is not a finite number (NaN)"
+        );
+        assert!(WHEEL_SPEED.check("w", 1000.5).is_some());
+        assert!(TIME.check("t", 1.7e9).is_none(), "Unix time in seconds");
+        assert!(
+            TIME.check("t", 1.7e18).is_some(),
+            "Unix time in nanoseconds"
+        );
+    }
+
+    #[test]
+    fn max_gap_is_bounded_in_a_scenario_and_for_a_library_caller() {
+        let c = crate::error::Checker::new(Path::new("s.toml"));
+        for (g, ok) in [
+            (1.0, true),
+            (60.0, true),
+            (60.5, false),
+            (0.0, false),
+            (f64::NAN, false),
+        ] {
+            let spec = LogSpec {
+                max_gap: Some(g),
+                ..LogSpec::default()
+            };
+            let r = spec.validate(&c);
+            assert_eq!(r.is_ok(), ok, "{g}: {r:?}");
+            if let Err(e) = r {
+                assert_eq!(e.key, "log.max_gap");
+            }
+            let e = Log::read(Path::new("no.csv"), &spec);
+            if !ok {
+                let e = e.unwrap_err();
+                assert_eq!(e.at, "max_gap", "{e}");
+            }
         }
     }
 }

@@ -101,7 +101,8 @@ pub fn check_horizon(flag: &str, h: f64, logs: &[&Log]) -> Result<()> {
         );
     }
     let shortest = shortest_horizon(logs);
-    if h < shortest {
+    // Round-off in the log's times (5 × 0.02000000000000002 s) must not refuse 0.1 s.
+    if h < shortest * (1.0 - 1e-9) {
         // Name the log that sets it.
         let which = logs
             .iter()

@@ -201,13 +201,23 @@ pub const T0_NS: u64 = 1_700_000_000_000_000_000;
 /// `/mocap` at 100 Hz stamped 3 ms before they are received, Twist commands
 /// on `/cmd_vel` at 50 Hz, for `seconds`; quaternions scaled by `q_scale`.
 pub fn arc(seconds: f64, q_scale: f64) -> Vec<Msg> {
+    arc_with(seconds, q_scale, |t| twist("/cmd_vel", t, 0.2, 0.5))
+}
+
+/// [`arc`] with its commands as wheel set-points on `/wheels` (r = 0.05 m, B = 0.2 m).
+pub fn arc_wheels(seconds: f64) -> Vec<Msg> {
+    // v ∓ ω B / 2 over r.
+    arc_with(seconds, 1.0, |t| wheels("/wheels", t, 3.0, 5.0))
+}
+
+fn arc_with(seconds: f64, q_scale: f64, command: impl Fn(u64) -> Msg) -> Vec<Msg> {
     let (v, omega) = (0.2, 0.5);
     let mut msgs = Vec::new();
     let n = (seconds * 100.0).round() as u64;
     for k in 0..=n {
         let t = k as f64 * 0.01;
         if k % 2 == 0 {
-            msgs.push(twist("/cmd_vel", T0_NS + k * 10_000_000, v, omega));
+            msgs.push(command(T0_NS + k * 10_000_000));
         }
         let psi = omega * t;
         let (x, y) = (v / omega * psi.sin(), v / omega * (1.0 - psi.cos()));
