@@ -916,7 +916,8 @@ pub static PARAMS: &[Param] = &[
         Scen,
         "s",
         open(0.0),
-        closed(DAY),
+        // A replay runs the plants through every gap (see log::MAX_MAX_GAP).
+        closed(crate::log::MAX_MAX_GAP),
         "the longest gap allowed in a log's series",
     ),
     p(

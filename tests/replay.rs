@@ -479,12 +479,15 @@ fn values_beyond_any_robot_or_arena_are_refused_with_file_line_and_value() {
     let f = dir.join("wheels.csv");
     std::fs::write(
         &f,
-        "t,x,y,psi,wheel_left,wheel_right\n0,0,0,0,1,1\n0.01,0,0,0,1,1e308\n",
+        "t,x,y,psi,wheel_left,wheel_right\n0,0,0,0,1,1\n0.01,0,0,0,1,2e4\n",
     )
     .unwrap();
     both_refuse(
         &f,
-        &["wheels.csv: line 3: ", "column `wheel_right` = 1e308 rad/s"],
+        &[
+            "wheels.csv: line 3: ",
+            "column `wheel_right` = 20000 rad/s is faster than any robot's wheel: the limit is ±10000 rad/s",
+        ],
     );
 }
 

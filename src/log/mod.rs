@@ -29,17 +29,8 @@ pub const DEFAULT_MAX_GAP: f64 = 1.0;
 /// a log to replay.
 pub const MAX_MAX_GAP: f64 = 60.0;
 
-/// A number as a person reads it in a message: Rust's shortest round-trip text
-/// between 1e-4 and 1e6 in magnitude (and 0), `{:e}` outside (`1e300`, not 301
-/// digits; `1e-300`, not 300 zeros).
-pub fn show(v: f64) -> String {
-    let a = v.abs();
-    if !v.is_finite() || a == 0.0 || (1e-4..1e6).contains(&a) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
-}
+/// A number as a person reads it in a message (`1e300`, not 301 digits).
+pub use crate::error::fmt_value as show;
 
 /// A number to `decimals` decimals, `{:e}` past 1e6 in magnitude.
 pub fn show_fixed(v: f64, decimals: usize) -> String {
@@ -99,9 +90,10 @@ pub const TIME: Bound = Bound {
     unit: "s",
     what: "over 300 years (is the column in seconds?)",
 };
-/// Wheel-speed set-points [rad/s]: a 2 cm wheel at 20 m/s.
+/// Wheel-speed set-points [rad/s]: the registry's bound on a schedule's
+/// (`commands.wheels`), so that `run --log` never writes a log this refuses.
 pub const WHEEL_SPEED: Bound = Bound {
-    limit: 1e3,
+    limit: 1e4,
     unit: "rad/s",
     what: "faster than any robot's wheel",
 };
@@ -620,7 +612,7 @@ mod tests {
             SPEED.check("v", f64::NAN).unwrap(),
             "v is not a finite number (NaN)"
         );
-        assert!(WHEEL_SPEED.check("w", 1000.5).is_some());
+        assert!(WHEEL_SPEED.check("w", 10000.5).is_some());
         assert!(TIME.check("t", 1.7e9).is_none(), "Unix time in seconds");
         assert!(
             TIME.check("t", 1.7e18).is_some(),
