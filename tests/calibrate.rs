@@ -317,7 +317,7 @@ fn sigterm_stops_calibrate_without_writing_anything() {
             "--fit",
             "wheel_separation,motor.resistance,wheel_radius",
             "--max-iters",
-            "100000",
+            "10000",
             "--out",
             "cal/cal.toml",
             "--report",
