@@ -410,6 +410,35 @@ fn judge(case: &str, key: &str, expect_file: &Path, out: &Outcome) -> Option<Str
     }
 }
 
+/// Every hostile value at `path` of the scenario, or of `asset` beside it
+/// when given: one line for each case that is not refused by name or run
+/// to a finite summary.
+fn hostile_cases(
+    label: &str,
+    d: &Path,
+    scenario: &Value,
+    asset: Option<&Value>,
+    path: &[Seg],
+) -> Vec<String> {
+    let key = key_text(path);
+    let file = d.join(if asset.is_some() {
+        "garcia.toml"
+    } else {
+        "case.toml"
+    });
+    hostile()
+        .into_iter()
+        .filter_map(|(vname, value)| {
+            let (mut sc, mut a) = (scenario.clone(), asset.cloned());
+            set(a.as_mut().unwrap_or(&mut sc), path, value);
+            let case = format!("{label}: `{key}` = {vname}");
+            let d2 = d.to_path_buf();
+            let out = within_10_s(&case, move || attempt(&d2, &sc, a.as_ref()));
+            judge(&case, &key, &file, &out)
+        })
+        .collect()
+}
+
 #[test]
 fn every_scenario_key_under_hostile_values_is_refused_by_name_or_runs_finite() {
     let (bases, asset) = bases();
@@ -433,17 +462,8 @@ fn every_scenario_key_under_hostile_values_is_refused_by_name_or_runs_finite() {
                 continue;
             }
             seen.insert(registry::strip_indices(&key));
-            for (vname, value) in hostile() {
-                let mut v = base.clone();
-                set(&mut v, &path, value);
-                let case = format!("{base_name}: `{key}` = {vname}");
-                let (d2, case2) = (d.clone(), case.clone());
-                let out = within_10_s(&case, move || attempt(&d2, &v, None));
-                cases += 1;
-                if let Some(p) = judge(&case2, &key, &d.join("case.toml"), &out) {
-                    problems.push(p);
-                }
-            }
+            cases += hostile().len();
+            problems.extend(hostile_cases(base_name, &d, base, None, &path));
         }
     }
     // The bases reach every scenario key of the registry.
@@ -482,17 +502,8 @@ fn every_asset_key_under_hostile_values_is_refused_by_name_or_runs_finite() {
     for path in paths {
         let key = key_text(&path);
         seen.insert(key.clone());
-        for (vname, value) in hostile() {
-            let mut a = asset.clone();
-            set(&mut a, &path, value);
-            let case = format!("asset `{key}` = {vname}");
-            let (d2, b2, case2) = (d.clone(), base.clone(), case.clone());
-            let out = within_10_s(&case, move || attempt(&d2, &b2, Some(&a)));
-            cases += 1;
-            if let Some(p) = judge(&case2, &key, &d.join("garcia.toml"), &out) {
-                problems.push(p);
-            }
-        }
+        cases += hostile().len();
+        problems.extend(hostile_cases("asset", &d, &base, Some(&asset), &path));
     }
     let missing: Vec<_> = PARAMS
         .iter()

@@ -542,6 +542,26 @@ impl Twin {
     }
 
     /// Load statistics and lift-off events (with the slip events' hysteresis).
+    /// A contact solve that stopped at its iteration cap: counted, and loud
+    /// on the first (the step is inexact; never seen on a shipped scenario).
+    /// Out of line, off the step's hot path.
+    #[cold]
+    #[inline(never)]
+    fn contact_cap_hit(&mut self, iterations: u32) {
+        if self.contact_cap_hits == 0 {
+            self.events.push(Event {
+                t_ns: self.clock.t_ns(self.k),
+                kind: EventKind::Warning,
+                message: format!(
+                    "wheel-floor contact: the Coulomb solve stopped at its cap of {iterations} \
+                     iterations unconverged; the step's impulse is the last iterate \
+                     (counted in contact_iteration_cap_hits)"
+                ),
+            });
+        }
+        self.contact_cap_hits += 1;
+    }
+
     fn record_lift(&mut self, lifted: [bool; 3]) {
         self.lifted = lifted;
         self.min_wheel_load = self
@@ -687,20 +707,7 @@ impl Plant for Twin {
         }
         self.max_contact_iterations = self.max_contact_iterations.max(sol.iterations);
         if !sol.converged {
-            // Loud on the first: the step is inexact (never seen on a shipped scenario).
-            if self.contact_cap_hits == 0 {
-                self.events.push(Event {
-                    t_ns: self.clock.t_ns(self.k),
-                    kind: EventKind::Warning,
-                    message: format!(
-                        "wheel-floor contact: the Coulomb solve stopped at its cap of {} \
-                         iterations unconverged; the step's impulse is the last iterate \
-                         (counted in contact_iteration_cap_hits)",
-                        sol.iterations
-                    ),
-                });
-            }
-            self.contact_cap_hits += 1;
+            self.contact_cap_hit(sol.iterations);
         }
         self.slip = sol.slip;
         self.last_contact_iterations = sol.iterations;
