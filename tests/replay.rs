@@ -542,6 +542,9 @@ fn nth_on(msgs: &[bag::Msg], topic: &str, k: usize) -> usize {
         .unwrap()
 }
 
+/// A change to a bag's messages.
+type Edit = Box<dyn FnOnce(&mut Vec<bag::Msg>)>;
+
 #[test]
 fn bag_values_beyond_any_robot_or_arena_and_bad_quaternions_are_refused() {
     // Before: each of these was read, and replayed with exit 0.
@@ -551,7 +554,7 @@ fn bag_values_beyond_any_robot_or_arena_and_bad_quaternions_are_refused() {
             m[i].set_f64(field, v);
         }
     };
-    let cases: [(&str, Box<dyn FnOnce(&mut Vec<bag::Msg>)>, &str, &str); 6] = [
+    let cases: [(&str, Edit, &str, &str); 6] = [
         (
             "x1e300",
             Box::new(set("/mocap", 5, "pose.position.x", 1e300)),
