@@ -221,13 +221,8 @@ pub fn plain_words(message: &str) -> String {
         // `invalid length 4, expected an array of length 2`
         let (n, exp) = r.split_once(", expected ").unwrap_or((r, ""));
         let n = n.trim();
-        let items = if n == "1" { "1 value" } else { "" };
-        let got = if items.is_empty() {
-            format!("{n} values")
-        } else {
-            items.to_string()
-        };
-        return format!("must be {}, got {got}", expected_words(exp));
+        let plural = if n == "1" { "" } else { "s" };
+        return format!("must be {}, got {n} value{plural}", expected_words(exp));
     } else {
         return rename_types(message);
     };

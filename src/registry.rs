@@ -185,16 +185,24 @@ impl Param {
 
 use Home::{Asset, Scenario as Scen};
 
-/// Positions in the plane [m]: an arena of 20 km across.
-const POS: f64 = 1e4;
+/// Positions in the plane \[m\]: an arena of 20 km across (a log's poses too).
+pub const POS: f64 = 1e4;
 /// Angles given in radians: a hundred radians is sixteen turns.
 const ANGLE: f64 = 100.0;
 /// A body dimension [m].
 const BODY: f64 = 50.0;
 /// A time in a schedule or a run [s]: one day.
 const DAY: f64 = 86_400.0;
-/// A speed [m/s].
-const SPEED: f64 = 100.0;
+/// A speed \[m/s\] (a schedule's v, v_d, a log's v).
+pub const SPEED: f64 = 100.0;
+/// A wheel set-point \[rad/s\] (a schedule's, a log's).
+pub const WHEEL_SPEED: f64 = 1e4;
+/// A yaw rate \[rad/s\] (a schedule's ω, a log's).
+pub const YAW_RATE: f64 = 1e3;
+/// The longest gap allowed in a log's series \[s\]: a replay runs the plants
+/// through every gap, and a robot unobserved for over a minute is not a log
+/// to replay.
+pub const MAX_GAP: f64 = 60.0;
 
 const LARGE_WHEEL: &str = "a large wheel for a small robot";
 const HEAVY: &str = "heavy for a small robot";
@@ -895,8 +903,8 @@ pub static PARAMS: &[Param] = &[
         "commands.wheels",
         Scen,
         "rad/s",
-        closed(-1e4),
-        closed(1e4),
+        closed(-WHEEL_SPEED),
+        closed(WHEEL_SPEED),
         "a wheel set-point of the schedule",
     ),
     p(
@@ -911,8 +919,8 @@ pub static PARAMS: &[Param] = &[
         "commands.twist.omega",
         Scen,
         "rad/s",
-        closed(-1e3),
-        closed(1e3),
+        closed(-YAW_RATE),
+        closed(YAW_RATE),
         "an ω of the schedule",
     ),
     p(
@@ -920,8 +928,7 @@ pub static PARAMS: &[Param] = &[
         Scen,
         "s",
         open(0.0),
-        // A replay runs the plants through every gap (see log::MAX_MAX_GAP).
-        closed(crate::log::MAX_MAX_GAP),
+        closed(MAX_GAP),
         "the longest gap allowed in a log's series",
     ),
     p(

@@ -143,7 +143,6 @@ enum Outcome {
 }
 
 fn finite_summary(s: &garcia_twin::metrics::Summary) -> Option<String> {
-    let v = serde_json::to_value(s).unwrap();
     // serde_json writes NaN and ±inf as null: check the struct's own numbers.
     let mut fields = vec![
         ("duration_s", Some(s.duration_s)),
@@ -166,7 +165,6 @@ fn finite_summary(s: &garcia_twin::metrics::Summary) -> Option<String> {
             ("energy_residual_j", Some(d.energy_residual_j)),
         ]);
     }
-    let _ = v;
     fields
         .into_iter()
         .find(|(_, x)| x.is_some_and(|x| !x.is_finite()))

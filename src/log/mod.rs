@@ -24,10 +24,9 @@ use crate::plant::PlantCommand;
 
 /// Largest gap allowed between two samples of a series \[s\] (default of `--max-gap`).
 pub const DEFAULT_MAX_GAP: f64 = 1.0;
-/// The largest `--max-gap` (`[log] max_gap`) accepted [s]: a replay runs the
-/// plants through every gap, and a robot unobserved for over a minute is not
-/// a log to replay.
-pub const MAX_MAX_GAP: f64 = 60.0;
+/// The largest `--max-gap` (`[log] max_gap`) accepted \[s\]: the registry's
+/// ([`crate::registry::MAX_GAP`]).
+pub const MAX_MAX_GAP: f64 = crate::registry::MAX_GAP;
 
 /// A number as a person reads it in a message (`1e300`, not 301 digits).
 pub use crate::error::fmt_value as show;
@@ -73,7 +72,7 @@ pub struct Bound {
 
 /// Positions x, y (and a bag's z) [m]: a 20 km square arena.
 pub const POSITION: Bound = Bound {
-    limit: 1e4,
+    limit: crate::registry::POS,
     unit: "m",
     what: "beyond any plausible arena",
 };
@@ -93,19 +92,19 @@ pub const TIME: Bound = Bound {
 /// Wheel-speed set-points [rad/s]: the registry's bound on a schedule's
 /// (`commands.wheels`), so that `run --log` never writes a log this refuses.
 pub const WHEEL_SPEED: Bound = Bound {
-    limit: 1e4,
+    limit: crate::registry::WHEEL_SPEED,
     unit: "rad/s",
     what: "faster than any robot's wheel",
 };
 /// Forward speed commands v [m/s].
 pub const SPEED: Bound = Bound {
-    limit: 1e2,
+    limit: crate::registry::SPEED,
     unit: "m/s",
     what: "faster than any wheeled robot",
 };
 /// Yaw-rate commands ω [rad/s].
 pub const YAW_RATE: Bound = Bound {
-    limit: 1e3,
+    limit: crate::registry::YAW_RATE,
     unit: "rad/s",
     what: "faster than any robot turns",
 };
