@@ -3,6 +3,7 @@
 
 use std::time::Instant;
 
+use crate::controller::Controller;
 use crate::metrics::{self, Summary};
 use crate::scenario::Scenario;
 use crate::sim::{self, Model, RunOptions, SimError, Trace};
@@ -22,11 +23,59 @@ pub fn execute(
     settle_tol: f64,
     extra: Option<&mut dyn sim::Observer>,
 ) -> (RunReport, Result<(), SimError>) {
+    execute_by(sc, model, settle_tol, extra, &mut |obs| {
+        sim::run(sc, model, opts, obs)
+    })
+}
+
+/// Run a loaded scenario closed by `controller` instead of its own law
+/// ([`sim::run_controller`]) and summarise it.
+pub fn execute_controller(
+    sc: &Scenario,
+    model: Model,
+    controller: &mut dyn Controller,
+    opts: RunOptions<'_>,
+    settle_tol: f64,
+    extra: Option<&mut dyn sim::Observer>,
+) -> (RunReport, Result<(), SimError>) {
+    execute_by(sc, model, settle_tol, extra, &mut |obs| {
+        sim::run_controller(sc, model, controller, opts, obs)
+    })
+}
+
+/// The summary `run --json` prints: the run's metrics with the scenario's
+/// name, the real-time factor and the recording's file.
+pub fn summary_json(
+    sc: &Scenario,
+    r: &RunReport,
+    recording: Option<&std::path::Path>,
+) -> serde_json::Value {
+    let mut v = serde_json::to_value(&r.summary).expect("a summary is plain numbers and text");
+    let o = v.as_object_mut().expect("a struct serialises to an object");
+    o.insert("scenario".into(), sc.name.clone().into());
+    o.insert(
+        "real_time_factor".into(),
+        serde_json::json!(r.real_time_factor),
+    );
+    o.insert(
+        "recording".into(),
+        recording.map_or(serde_json::Value::Null, |p| p.display().to_string().into()),
+    );
+    v
+}
+
+fn execute_by(
+    sc: &Scenario,
+    model: Model,
+    settle_tol: f64,
+    extra: Option<&mut dyn sim::Observer>,
+    run: &mut dyn FnMut(&mut dyn sim::Observer) -> Result<sim::RunEnd, SimError>,
+) -> (RunReport, Result<(), SimError>) {
     let mut trace = Trace::default();
     let t0 = Instant::now();
     let res = match extra {
-        Some(o) => sim::run(sc, model, opts, &mut sim::Tee(&mut trace, o)),
-        None => sim::run(sc, model, opts, &mut trace),
+        Some(o) => run(&mut sim::Tee(&mut trace, o)),
+        None => run(&mut trace),
     };
     let wall = t0.elapsed().as_secs_f64();
     let (dynamic, res) = match res {

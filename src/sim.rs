@@ -14,8 +14,8 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::controller::{
-    self, Command, ControlError, ControlInput, Controller, ControllerState, LawOutput, LawRunner,
-    LawWarning,
+    self, Command, ControlError, ControlInput, ControlOutput, Controller, ControllerState, LawOutput,
+    LawRunner, LawWarning,
 };
 use crate::geometry::Pose;
 use crate::plant::kinematic::{Unicycle, unicycle_rhs};
@@ -153,19 +153,24 @@ pub fn run(
     run_sampled(scenario, plant.as_mut(), name, hz, opts, obs)
 }
 
-/// The plant `model` names, built for the sampled loop at the scenario's
-/// start, and the name the start event gives it.
-fn sampled_plant(
-    scenario: &Scenario,
-    model: Model,
-) -> Result<(Box<dyn Plant>, &'static str), SimError> {
-    Ok(match model {
-        Model::Kinematic => (
-            Box::new(Unicycle::new(scenario.initial_pose, scenario.clock().dt())),
-            "kinematic (sampled)",
-        ),
-        Model::Dynamic => (
-            Box::new(
+/// A plant the sampled loop can own: the ideal unicycle or the physics twin.
+#[derive(Debug)]
+pub enum AnyPlant {
+    /// The sampled unicycle of eq. 3.
+    Kinematic(Unicycle),
+    /// The rapier physics twin.
+    Dynamic(Box<crate::plant::twin::Twin>),
+}
+
+impl AnyPlant {
+    /// The plant `model` names, at the scenario's initial pose and at rest.
+    pub fn new(scenario: &Scenario, model: Model) -> Result<Self, SimError> {
+        Ok(match model {
+            Model::Kinematic => AnyPlant::Kinematic(Unicycle::new(
+                scenario.initial_pose,
+                scenario.clock().dt(),
+            )),
+            Model::Dynamic => AnyPlant::Dynamic(Box::new(
                 crate::plant::twin::Twin::new(
                     &scenario.robot,
                     &scenario.env,
@@ -173,9 +178,54 @@ fn sampled_plant(
                 )
                 .and_then(|t| t.with_odometry_geometry(&scenario.nominal_geometry))
                 .map_err(|e| SimError::Setup(format!("{e:#}")))?,
-            ),
-            "dynamic",
-        ),
+            )),
+        })
+    }
+
+    /// The plant as the loop drives it.
+    pub fn as_plant(&self) -> &dyn Plant {
+        match self {
+            AnyPlant::Kinematic(p) => p,
+            AnyPlant::Dynamic(p) => p.as_ref(),
+        }
+    }
+
+    /// The plant as the loop drives it, mutably.
+    pub fn as_plant_mut(&mut self) -> &mut dyn Plant {
+        match self {
+            AnyPlant::Kinematic(p) => p,
+            AnyPlant::Dynamic(p) => p.as_mut(),
+        }
+    }
+
+    /// A copy of the plant's whole state (None where the plant cannot be copied yet).
+    pub fn try_clone(&self) -> Option<Self> {
+        match self {
+            AnyPlant::Kinematic(p) => Some(AnyPlant::Kinematic(p.clone())),
+            AnyPlant::Dynamic(_) => None,
+        }
+    }
+
+    /// The name the start event gives the plant in the sampled loop.
+    pub fn name(&self) -> &'static str {
+        match self {
+            AnyPlant::Kinematic(_) => "kinematic (sampled)",
+            AnyPlant::Dynamic(_) => "dynamic",
+        }
+    }
+}
+
+/// The plant `model` names, built for the sampled loop at the scenario's
+/// start, and the name the start event gives it.
+fn sampled_plant(
+    scenario: &Scenario,
+    model: Model,
+) -> Result<(Box<dyn Plant>, &'static str), SimError> {
+    let plant = AnyPlant::new(scenario, model)?;
+    let name = plant.name();
+    Ok(match plant {
+        AnyPlant::Kinematic(p) => (Box::new(p), name),
+        AnyPlant::Dynamic(p) => (p, name),
     })
 }
 
@@ -323,13 +373,15 @@ pub struct Update {
     pub warning: Option<LawWarning>,
 }
 
-/// The closed loop's source: a [`Controller`] (a built-in law or one of the
-/// user's), its commands turned into the plant's.
-struct ClosedLoop<'c, 'p> {
-    ctrl: &'c mut dyn Controller,
-    path: &'p dyn crate::path::Path,
-    profile: &'p crate::profile::SpeedProfile,
-    /// The r and B of eq. 39 (the scenario's `controller.wheel_radius`, `…_separation`).
+/// What turns a [`Controller`]'s output into the plant's command and the
+/// row's signals: eq. 39 with the scenario's `controller.wheel_radius` and
+/// `…_separation` (r, B), and, for a controller that records no signals, the
+/// errors against the closest point of the path, tracked from update to
+/// update. Its one changing value, θ of that closest point, is state: clone
+/// it with the loop for a snapshot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandShaper {
+    /// The r and B of eq. 39.
     wheel_radius: f64,
     wheel_separation: f64,
     /// θ of the closest point of the path, tracked for the signals of a
@@ -338,15 +390,13 @@ struct ClosedLoop<'c, 'p> {
     reach: f64,
 }
 
-impl<'c, 'p> ClosedLoop<'c, 'p> {
-    fn new(scenario: &'p Scenario, ctrl: &'c mut dyn Controller) -> Self {
+impl CommandShaper {
+    /// The shaper at the scenario's start.
+    pub fn new(scenario: &Scenario) -> Self {
         let path = scenario.path.as_ref();
         let p0 = scenario.initial_pose;
         let reach = (scenario.speed.max_abs() * scenario.duration).max(1.0);
         Self {
-            ctrl,
-            path,
-            profile: &scenario.speed,
             wheel_radius: scenario.controller_wheel_radius,
             wheel_separation: scenario.controller_wheel_separation,
             closest: controller::closest::global(
@@ -358,25 +408,16 @@ impl<'c, 'p> ClosedLoop<'c, 'p> {
             reach,
         }
     }
-}
 
-impl CommandSource for ClosedLoop<'_, '_> {
-    fn update(&mut self, t: f64, measured: Pose, _truth: Pose) -> Result<Update, SimError> {
-        let (v_d, v_d_dot) = self.profile.at(t);
-        let input = ControlInput {
-            t,
-            measured,
-            path: self.path,
-            v_d,
-            v_d_dot,
-        };
-        let out = self.ctrl.update(&input).map_err(|e| match e {
-            ControlError::NonFinite { what } => SimError::NonFinite {
-                t,
-                what: format!("controller output {what}"),
-            },
-            ControlError::Failed(message) => SimError::Controller { t, message },
-        })?;
+    /// The update a controller's output `out` at time `t` on the measured
+    /// pose becomes; a non-finite command is an error naming the value.
+    pub fn shape(
+        &mut self,
+        scenario: &Scenario,
+        t: f64,
+        measured: Pose,
+        out: ControlOutput,
+    ) -> Result<Update, SimError> {
         let (r, b) = (self.wheel_radius, self.wheel_separation);
         let (v, omega, wheel_speeds) = match out.command {
             Command::Twist { v, omega } => (v, omega, controller::wheel_speeds(v, omega, r, b)),
@@ -403,10 +444,12 @@ impl CommandSource for ClosedLoop<'_, '_> {
         let control = match out.signals {
             Some(signals) => signals,
             None => {
+                let path = scenario.path.as_ref();
+                let (v_d, _) = scenario.speed.at(t);
                 let p = nalgebra::Vector2::new(measured.x, measured.y);
-                self.closest = controller::closest::track(self.path, p, self.closest, self.reach).0;
+                self.closest = controller::closest::track(path, p, self.closest, self.reach).0;
                 controller::signals(&LawOutput::against_reference(
-                    self.path,
+                    path,
                     self.closest,
                     measured,
                     v,
@@ -428,6 +471,55 @@ impl CommandSource for ClosedLoop<'_, '_> {
             control,
             warning: out.warning,
         })
+    }
+}
+
+/// The input a controller sees at an update at time `t` on the measured pose.
+pub fn control_input(scenario: &Scenario, t: f64, measured: Pose) -> ControlInput<'_> {
+    let (v_d, v_d_dot) = scenario.speed.at(t);
+    ControlInput {
+        t,
+        measured,
+        path: scenario.path.as_ref(),
+        v_d,
+        v_d_dot,
+    }
+}
+
+/// A controller's error as the run's.
+pub fn control_error(t: f64, e: ControlError) -> SimError {
+    match e {
+        ControlError::NonFinite { what } => SimError::NonFinite {
+            t,
+            what: format!("controller output {what}"),
+        },
+        ControlError::Failed(message) => SimError::Controller { t, message },
+    }
+}
+
+/// The closed loop's source: a [`Controller`] (a built-in law or one of the
+/// user's), its commands shaped into the plant's.
+struct ClosedLoop<'c, 'p> {
+    ctrl: &'c mut dyn Controller,
+    scenario: &'p Scenario,
+    shaper: CommandShaper,
+}
+
+impl<'c, 'p> ClosedLoop<'c, 'p> {
+    fn new(scenario: &'p Scenario, ctrl: &'c mut dyn Controller) -> Self {
+        Self {
+            ctrl,
+            scenario,
+            shaper: CommandShaper::new(scenario),
+        }
+    }
+}
+
+impl CommandSource for ClosedLoop<'_, '_> {
+    fn update(&mut self, t: f64, measured: Pose, _truth: Pose) -> Result<Update, SimError> {
+        let input = control_input(self.scenario, t, measured);
+        let out = self.ctrl.update(&input).map_err(|e| control_error(t, e))?;
+        self.shaper.shape(self.scenario, t, measured, out)
     }
 
     fn hold(&mut self, dt: f64) {
@@ -507,69 +599,197 @@ pub fn run_driven(
     obs: &mut dyn Observer,
 ) -> Result<RunEnd, SimError> {
     let clock = scenario.clock();
-    let dt = clock.dt();
-    let ticker = Ticker::new(clock, rate_hz).map_err(SimError::Setup)?;
-    let seed = opts.seed.unwrap_or(scenario.seed);
-    let mut sensor = PoseSensor::new(&scenario.sensor, clock, seed).map_err(SimError::Setup)?;
-    let mut measured = scenario.initial_pose;
-    let mut warned = false;
-    let mut row = 0u64;
-    let n = clock.steps_in(scenario.duration);
-    if let Some(rows) = source.rows_hint(n, dt) {
+    if let Some(rows) = source.rows_hint(clock.steps_in(scenario.duration), clock.dt()) {
         obs.reserve(rows);
     }
+    let mut state = LoopState::start(
+        scenario,
+        rate_hz,
+        opts.seed.unwrap_or(scenario.seed),
+        opts.fault_at,
+    )?;
     start_event(obs, scenario, source.start_note(), plant_name);
-    for k in 0..=n {
-        let t_ns = clock.t_ns(k);
-        let t = t_ns as f64 * 1e-9;
+    state.measure(plant)?;
+    loop {
+        if state.at_update() {
+            let (t, measured) = state.update_point()?;
+            let u = source.update(t, measured, plant.pose())?;
+            state.apply(plant, &u, obs);
+        }
+        let mut hold = |dt| source.hold(dt);
+        if !state.advance(plant, &mut hold, opts.stop, obs)? {
+            break;
+        }
+    }
+    Ok(RunEnd {
+        dynamic: plant.dynamic_summary(),
+    })
+}
+
+/// Where the sampled loop stands: the physics step, the sensor and its
+/// latest measurement, the controller's clock and the rows so far. Together
+/// with the plant's own state this is the whole state of a run; the scenario
+/// is its immutable model. `Clone` is a snapshot: the same state, stepped
+/// with the same commands, has the same future bit for bit.
+#[derive(Debug, Clone)]
+pub struct LoopState {
+    clock: Clock,
+    ticker: Ticker,
+    sensor: PoseSensor,
+    /// The physics step the loop stands at, and the last one of the run.
+    k: u64,
+    n: u64,
+    measured: Pose,
+    /// A law's domain warning is on (its onset is an event).
+    warned: bool,
+    /// Rows emitted.
+    row: u64,
+    /// Test hook: from this time on the measured pose is NaN.
+    fault_at: Option<f64>,
+}
+
+impl LoopState {
+    /// The loop at step 0 of `scenario`, the sensor seeded with `seed`, the
+    /// controller at `rate_hz`. Call [`LoopState::measure`] with the plant at
+    /// its initial pose before the first update.
+    pub fn start(
+        scenario: &Scenario,
+        rate_hz: f64,
+        seed: u64,
+        fault_at: Option<f64>,
+    ) -> Result<Self, SimError> {
+        let clock = scenario.clock();
+        let ticker = Ticker::new(clock, rate_hz).map_err(SimError::Setup)?;
+        let sensor = PoseSensor::new(&scenario.sensor, clock, seed).map_err(SimError::Setup)?;
+        Ok(Self {
+            clock,
+            ticker,
+            sensor,
+            k: 0,
+            n: clock.steps_in(scenario.duration),
+            measured: scenario.initial_pose,
+            warned: false,
+            row: 0,
+            fault_at,
+        })
+    }
+
+    /// Time of the step the loop stands at [s].
+    pub fn t(&self) -> f64 {
+        self.clock.t_ns(self.k) as f64 * 1e-9
+    }
+
+    /// The physics step the loop stands at.
+    pub fn step_index(&self) -> u64 {
+        self.k
+    }
+
+    /// The last physics step of the run (the scenario's duration).
+    pub fn last_step(&self) -> u64 {
+        self.n
+    }
+
+    /// The latest measured pose.
+    pub fn measured(&self) -> Pose {
+        self.measured
+    }
+
+    /// Rows emitted so far.
+    pub fn rows(&self) -> u64 {
+        self.row
+    }
+
+    /// The run has reached its last step.
+    pub fn finished(&self) -> bool {
+        self.k >= self.n
+    }
+
+    /// The controller updates at the step the loop stands at.
+    pub fn at_update(&self) -> bool {
+        self.ticker.fires(self.k)
+    }
+
+    /// The time and measured pose of this update; a non-finite measurement
+    /// stops the run.
+    pub fn update_point(&self) -> Result<(f64, Pose), SimError> {
+        let t = self.t();
+        if !self.measured.is_finite() {
+            return Err(SimError::NonFinite {
+                t,
+                what: "measured pose".into(),
+            });
+        }
+        Ok((t, self.measured))
+    }
+
+    /// Send the update's command to the plant and emit its row (and the
+    /// onset of a law's domain warning).
+    pub fn apply(&mut self, plant: &mut dyn Plant, u: &Update, obs: &mut dyn Observer) {
+        let t_ns = self.clock.t_ns(self.k);
+        warn_on_onset(obs, t_ns, u.warning, &mut self.warned);
+        plant.set_command(&u.command);
+        obs.sample(&Sample {
+            step: self.row,
+            t_ns,
+            pose: plant.pose(),
+            velocity: plant.velocity(),
+            measured: self.measured,
+            odometry: plant.odometry(),
+            control: u.control,
+            wheels: plant.wheels(),
+        });
+        self.row += 1;
+    }
+
+    /// Step the plant, the command held (`hold` sees each physics step's dt),
+    /// up to the next controller update; `false` once the run's last step is
+    /// reached (the plant then stands there, its events drained). `stop`
+    /// ends the run with [`SimError::Interrupted`].
+    pub fn advance(
+        &mut self,
+        plant: &mut dyn Plant,
+        hold: &mut dyn FnMut(f64),
+        stop: Option<&AtomicBool>,
+        obs: &mut dyn Observer,
+    ) -> Result<bool, SimError> {
+        let dt = self.clock.dt();
+        // Bounded: k rises by one per pass and the run ends at n.
+        loop {
+            for e in plant.drain_events() {
+                obs.event(&e);
+            }
+            if self.k >= self.n {
+                return Ok(false);
+            }
+            if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                return Err(SimError::Interrupted { t: self.t() });
+            }
+            hold(dt);
+            plant.step();
+            self.k += 1;
+            self.measure(plant)?;
+            if self.ticker.fires(self.k) {
+                return Ok(true);
+            }
+        }
+    }
+
+    /// The plant's true pose at this step, checked, to the sensor.
+    pub fn measure(&mut self, plant: &dyn Plant) -> Result<(), SimError> {
         let truth = plant.pose();
+        let t = self.t();
         if !truth.is_finite() {
             return Err(SimError::NonFinite {
                 t,
                 what: "plant pose".into(),
             });
         }
-        if let Some(m) = sensor.on_step(k, truth) {
-            measured = m;
-            if opts.fault_at.is_some_and(|f| t >= f) {
-                measured.x = f64::NAN;
+        if let Some(m) = self.sensor.on_step(self.k, truth) {
+            self.measured = m;
+            if self.fault_at.is_some_and(|f| t >= f) {
+                self.measured.x = f64::NAN;
             }
         }
-        if ticker.fires(k) {
-            if !measured.is_finite() {
-                return Err(SimError::NonFinite {
-                    t,
-                    what: "measured pose".into(),
-                });
-            }
-            let u = source.update(t, measured, truth)?;
-            warn_on_onset(obs, t_ns, u.warning, &mut warned);
-            plant.set_command(&u.command);
-            obs.sample(&Sample {
-                step: row,
-                t_ns,
-                pose: truth,
-                velocity: plant.velocity(),
-                measured,
-                odometry: plant.odometry(),
-                control: u.control,
-                wheels: plant.wheels(),
-            });
-            row += 1;
-        }
-        for e in plant.drain_events() {
-            obs.event(&e);
-        }
-        if k == n {
-            break;
-        }
-        if opts.stopped() {
-            return Err(SimError::Interrupted { t });
-        }
-        source.hold(dt);
-        plant.step();
+        Ok(())
     }
-    Ok(RunEnd {
-        dynamic: plant.dynamic_summary(),
-    })
 }

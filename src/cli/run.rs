@@ -139,7 +139,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         recorder.as_mut().map(|r| r as &mut dyn sim::Observer),
     );
     if let Some(mut rec) = recorder {
-        log_outcome(&mut rec, &report, &res);
+        crate::record::log_outcome(&mut rec, &report, &res);
         // Closed on every exit path: finished here, or by Drop if finishing fails.
         rec.finish().context("cannot finish the recording")?;
     }
@@ -167,17 +167,7 @@ fn print_summary(
     recording: Option<&Path>,
 ) -> anyhow::Result<()> {
     if json {
-        let mut v = serde_json::to_value(&r.summary)?;
-        let o = v.as_object_mut().expect("a struct serialises to an object");
-        o.insert("scenario".into(), sc.name.clone().into());
-        o.insert(
-            "real_time_factor".into(),
-            serde_json::json!(r.real_time_factor),
-        );
-        o.insert(
-            "recording".into(),
-            recording.map_or(serde_json::Value::Null, |p| p.display().to_string().into()),
-        );
+        let v = crate::experiment::summary_json(sc, r, recording);
         outln!("{}", serde_json::to_string(&v)?);
     } else if sc.commands.is_some() {
         // Open loop: no path to follow, so none of the controller's metrics.
@@ -222,33 +212,4 @@ fn print_summary(
         }
     }
     Ok(())
-}
-
-/// The settling time and the end of the run, as log entries.
-fn log_outcome(rec: &mut crate::record::Recorder, r: &RunReport, res: &Result<(), SimError>) {
-    use crate::trace::{Event, EventKind};
-    let s = &r.summary;
-    if let Some(t) = s.settling_time_s {
-        rec.event(&Event {
-            t_ns: (t * 1e9).round() as i64,
-            kind: EventKind::Settled,
-            message: format!("settled: |Y_r(θ) − P| ≤ {} m from here on", s.settle_tol_m),
-        });
-    }
-    let t_ns = r.trace.samples.last().map_or(0, |x| x.t_ns);
-    let (kind, message) = match res {
-        Ok(()) => (
-            EventKind::End,
-            format!(
-                "end: final |Y_r(θ) − P| = {:.2e} m",
-                s.final_reference_error_m
-            ),
-        ),
-        Err(e) => (EventKind::Warning, format!("run stopped: {e}")),
-    };
-    rec.event(&Event {
-        t_ns,
-        kind,
-        message,
-    });
 }

@@ -585,3 +585,36 @@ pub fn scenario_meta(sc: &crate::scenario::Scenario, model: crate::sim::Model) -
         sc.robot.geometry.clone(),
     )
 }
+
+/// The settling time and the end of the run, as log entries.
+pub fn log_outcome(
+    rec: &mut Recorder,
+    r: &crate::experiment::RunReport,
+    res: &Result<(), crate::sim::SimError>,
+) {
+    use crate::trace::{Event, EventKind};
+    let s = &r.summary;
+    if let Some(t) = s.settling_time_s {
+        rec.event(&Event {
+            t_ns: (t * 1e9).round() as i64,
+            kind: EventKind::Settled,
+            message: format!("settled: |Y_r(θ) − P| ≤ {} m from here on", s.settle_tol_m),
+        });
+    }
+    let t_ns = r.trace.samples.last().map_or(0, |x| x.t_ns);
+    let (kind, message) = match res {
+        Ok(()) => (
+            EventKind::End,
+            format!(
+                "end: final |Y_r(θ) − P| = {:.2e} m",
+                s.final_reference_error_m
+            ),
+        ),
+        Err(e) => (EventKind::Warning, format!("run stopped: {e}")),
+    };
+    rec.event(&Event {
+        t_ns,
+        kind,
+        message,
+    });
+}

@@ -118,7 +118,7 @@ impl SweepError {
 }
 
 /// Levenshtein distance between two keys (for "did you mean").
-pub(crate) fn edit_distance(a: &str, b: &str) -> usize {
+pub fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
     let mut prev: Vec<usize> = (0..=b.len()).collect();
     for (i, ca) in a.chars().enumerate() {
@@ -135,7 +135,7 @@ pub(crate) fn edit_distance(a: &str, b: &str) -> usize {
 /// The candidates nearest to `word`: within an edit distance of a third of
 /// its length (at least 2), nearest first, at most three; if none is that
 /// close, all of them.
-pub(crate) fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
+pub fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
     let near = close_to(word, candidates);
     if near.is_empty() {
         return candidates.to_vec();
@@ -144,7 +144,7 @@ pub(crate) fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
 }
 
 /// [`nearest`] without the fallback: empty if no candidate is close.
-pub(crate) fn close_to<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
+pub fn close_to<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
     let limit = (word.chars().count() / 3).max(2);
     // Case does not count: `Physics.Friction` is `physics.friction`.
     let word = word.to_lowercase();

@@ -1,0 +1,45 @@
+"""garcia_twin: the digital twin of the Acroname Garcia and its maneuvering controller, from Python.
+
+The twin, its controllers and its metrics are the Rust library's (the same code as the
+``garcia-twin`` command line); this package calls it.
+
+- ``Scenario.load(path)``: a scenario file; ``get``/``set``/``keys``/``describe`` by the
+  parameter registry's dotted keys (``physics.friction``, ``controller.gains.k1``, …).
+- ``run(scenario, model="dynamic", controller=None, seed=None, record=None)``: one run,
+  its ``summary`` (``garcia-twin run --json``), ``trace`` (the ``--csv`` columns as numpy
+  arrays) and ``events``.
+- ``Sim(scenario, model)``: the loop one control period per ``step((v, omega))``, with
+  ``snapshot()``/``restore()``.
+- ``garcia_twin.gym``: the Gymnasium environments ``GarciaTwin/PathFollow-v0`` and
+  ``VectorPathFollowEnv``.
+
+Units are SI, angles in radians, frames ROS REP 103 (x forward, y left).
+"""
+
+from ._native import (
+    Path,
+    RunResult,
+    Scenario,
+    Sim,
+    SimulationError,
+    Snapshot,
+    Wheels,
+    __version__,
+    describe_key,
+    registry_keys,
+    run,
+)
+
+__all__ = [
+    "Path",
+    "RunResult",
+    "Scenario",
+    "Sim",
+    "SimulationError",
+    "Snapshot",
+    "Wheels",
+    "__version__",
+    "describe_key",
+    "registry_keys",
+    "run",
+]
