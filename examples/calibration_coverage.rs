@@ -25,12 +25,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use garcia_twin::calibrate::{self, Options, parse_keys};
-use garcia_twin::log::{Log, run_rows};
-use garcia_twin::plant::twin::ContactModel;
-use garcia_twin::replay::ReplayModel;
-use garcia_twin::scenario::Scenario;
+use garcia_twin::io::run_log::{Log, run_rows};
+use garcia_twin::sim::plant::twin::ContactModel;
+use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, Trace};
+use garcia_twin::studies::calibrate::{self, Options, parse_keys};
+use garcia_twin::studies::replay::ReplayModel;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, Normal, Uniform};

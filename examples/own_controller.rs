@@ -15,11 +15,11 @@
 
 use std::path::PathBuf;
 
-use garcia_twin::controller::closest;
-use garcia_twin::controller::{ControlError, ControlInput, ControlOutput, Controller};
-use garcia_twin::metrics::summarize;
-use garcia_twin::record::{Recorder, Sink, scenario_meta};
-use garcia_twin::scenario::{Scenario, default_scenario_path};
+use garcia_twin::io::rrd::{Recorder, Sink, scenario_meta};
+use garcia_twin::sim::controller::closest;
+use garcia_twin::sim::controller::{ControlError, ControlInput, ControlOutput, Controller};
+use garcia_twin::sim::metrics::summarize;
+use garcia_twin::sim::scenario::{Scenario, default_scenario_path};
 use garcia_twin::sim::{self, Model, RunOptions, Tee, Trace};
 use nalgebra::Vector2;
 

@@ -6,12 +6,12 @@ mod common;
 use std::path::Path;
 
 use common::*;
-use garcia_twin::calibrate::{self, Options, parse_keys};
-use garcia_twin::log::{Log, run_rows};
-use garcia_twin::replay::{self, ReplayModel};
-use garcia_twin::robot::Robot;
-use garcia_twin::scenario::Scenario;
+use garcia_twin::io::run_log::{Log, run_rows};
+use garcia_twin::model::robot::Robot;
+use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, Trace};
+use garcia_twin::studies::calibrate::{self, Options, parse_keys};
+use garcia_twin::studies::replay::{self, ReplayModel};
 
 /// Run a scenario on the twin and return its log (no file).
 fn twin_log(sc: &Scenario, seed: u64) -> Log {
@@ -501,7 +501,7 @@ fn calibrate_input_checks_name_the_file_and_the_shortest_horizon() {
     assert!(!dir.join("never.toml").exists());
 
     // The library says the same.
-    let l = Log::read(&log, &garcia_twin::log::LogSpec::default()).unwrap();
+    let l = Log::read(&log, &garcia_twin::io::run_log::LogSpec::default()).unwrap();
     let model = ReplayModel::from_scenario(
         &replay::default_scenario(&root().join("assets/garcia.toml")).unwrap(),
     );

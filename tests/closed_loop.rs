@@ -3,8 +3,8 @@
 mod common;
 
 use common::*;
-use garcia_twin::metrics;
-use garcia_twin::scenario::Scenario;
+use garcia_twin::sim::metrics;
+use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, Trace};
 
 fn rms_deviation(a: &Trace, b: &Trace) -> f64 {
@@ -195,7 +195,7 @@ fn running_into_a_wall_is_a_reported_collision_and_the_run_goes_on() {
     assert!(
         tr.events
             .iter()
-            .any(|e| e.kind == garcia_twin::trace::EventKind::Collision)
+            .any(|e| e.kind == garcia_twin::sim::trace::EventKind::Collision)
     );
 }
 

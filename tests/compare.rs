@@ -8,9 +8,9 @@ use std::path::PathBuf;
 
 use common::*;
 use garcia_twin::cli::{CompareArgs, run_comparison};
-use garcia_twin::compare::{self, ScenarioComparison};
-use garcia_twin::controller::ControllerKind;
 use garcia_twin::sim::Model;
+use garcia_twin::sim::controller::ControllerKind;
+use garcia_twin::studies::compare::{self, ScenarioComparison};
 
 fn shipped(name: &str) -> PathBuf {
     root().join(format!("scenarios/compare/{name}.toml"))
@@ -101,7 +101,7 @@ fn the_along_path_lag_is_the_integral_of_the_speed_assignment_state() {
         .unwrap();
     assert!(kan.abs() < 1e-3, "kanayama lag {kan} m");
 
-    let sc = garcia_twin::scenario::Scenario::load(&shipped("paper")).unwrap();
+    let sc = garcia_twin::sim::scenario::Scenario::load(&shipped("paper")).unwrap();
     assert_eq!(sc.law.kind, ControllerKind::Maneuvering);
     let tr = run(&sc, Model::Kinematic);
     let s = &tr.samples;
@@ -148,7 +148,7 @@ fn compare_report_writes_markdown_json_figures_and_overlays() {
         let svg = std::fs::read_to_string(dir.join(format!("{scenario}.svg"))).unwrap();
         assert!(svg.starts_with("<svg"), "{scenario}.svg");
         assert!(md.contains(&format!("![{scenario} — paths](./{scenario}.svg)")));
-        let rec = garcia_twin::record::read_back(&dir.join(format!("{scenario}.rrd"))).unwrap();
+        let rec = garcia_twin::io::rrd::read_back(&dir.join(format!("{scenario}.rrd"))).unwrap();
         assert!(rec.has_footer, "{scenario}.rrd is not closed");
         let mut seen = 0;
         for k in ControllerKind::ALL {
@@ -280,7 +280,7 @@ fn the_docs_table_is_the_current_comparison() {
     assert_eq!(c.len(), 7, "the shipped set");
     let doc = std::fs::read_to_string(root().join("docs/controllers.md")).unwrap();
     let current =
-        garcia_twin::markdown::between(&doc, compare::TABLE_BEGIN, compare::TABLE_END).unwrap();
+        garcia_twin::io::markdown::between(&doc, compare::TABLE_BEGIN, compare::TABLE_END).unwrap();
     assert_eq!(
         current,
         compare::table(&c).trim(),

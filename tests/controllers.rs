@@ -7,11 +7,11 @@ use std::f64::consts::FRAC_PI_2;
 use std::sync::Arc;
 
 use common::*;
-use garcia_twin::controller::{ControllerKind, ControllerState};
-use garcia_twin::geometry::Pose;
-use garcia_twin::metrics::Summary;
-use garcia_twin::path::PathSpec;
-use garcia_twin::scenario::{ControlRate, Scenario};
+use garcia_twin::model::geometry::Pose;
+use garcia_twin::model::reference_path::PathSpec;
+use garcia_twin::sim::controller::{ControllerKind, ControllerState};
+use garcia_twin::sim::metrics::Summary;
+use garcia_twin::sim::scenario::{ControlRate, Scenario};
 use garcia_twin::sim::{Model, Trace};
 
 fn with_kind(mut sc: Scenario, kind: ControllerKind) -> Scenario {
@@ -75,7 +75,7 @@ fn samson_lyapunov_oracle_along_the_continuous_paper_run() {
     assert!(
         tr.events
             .iter()
-            .all(|e| e.kind != garcia_twin::trace::EventKind::Warning),
+            .all(|e| e.kind != garcia_twin::sim::trace::EventKind::Warning),
         "{:?}",
         tr.events
     );
@@ -107,13 +107,13 @@ fn kanayama_and_samson_settle_and_hold_the_path_within_a_millimetre() {
         let m = summary(&sc, &tr);
         let ts = m.settling_time_s.expect("settles");
         assert!(ts < 10.0, "{kind}: settling time {ts} s");
-        let tight = garcia_twin::metrics::settling_time(&tr.samples, 1e-3)
+        let tight = garcia_twin::sim::metrics::settling_time(&tr.samples, 1e-3)
             .unwrap_or_else(|| panic!("{kind}: never within 1 mm to the end"));
         assert!(
             tight < sc.duration - 10.0,
             "{kind}: within 1 mm only from {tight} s"
         );
-        let ct = garcia_twin::metrics::cross_track(sc.path.as_ref(), &tr.samples, tight);
+        let ct = garcia_twin::sim::metrics::cross_track(sc.path.as_ref(), &tr.samples, tight);
         let worst = ct.iter().copied().fold(0.0, f64::max);
         assert!(
             worst < 1e-3,
@@ -128,9 +128,9 @@ fn kanayama_and_samson_settle_and_hold_the_path_within_a_millimetre() {
 
 fn law_output(
     sc: &Scenario,
-    pose: garcia_twin::geometry::Pose,
+    pose: garcia_twin::model::geometry::Pose,
     theta: f64,
-) -> garcia_twin::controller::LawOutput {
+) -> garcia_twin::sim::controller::LawOutput {
     let law = sc.law();
     let st = ControllerState {
         theta,
@@ -310,7 +310,7 @@ fn pure_pursuit_cuts_the_figure_eights_corners_within_the_derived_bound() {
     );
     // The closed loop, once past its start (10 s), against them.
     let tr = run(&sc, Model::Kinematic);
-    let ct = garcia_twin::metrics::cross_track(path, &tr.samples, 10.0);
+    let ct = garcia_twin::sim::metrics::cross_track(path, &tr.samples, 10.0);
     let worst = ct.iter().copied().fold(0.0, f64::max);
     assert!(
         worst <= bound,
@@ -439,7 +439,7 @@ fn bad_controller_choices_name_the_file_key_and_reason() {
     assert_eq!(sc.law.samson.k_d, 2.0);
     assert_eq!(
         sc.law.samson.k_psi,
-        garcia_twin::controller::samson::Gains::DEFAULT.k_psi
+        garcia_twin::sim::controller::samson::Gains::DEFAULT.k_psi
     );
 }
 
@@ -488,7 +488,8 @@ fn tune_fair_defaults() {
             for k_y in [4.0, 6.0, 8.0, 10.0, 12.0, 16.0] {
                 for k_psi in [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0] {
                     let mut sc = continuous(ControllerKind::Kanayama);
-                    sc.law.kanayama = garcia_twin::controller::kanayama::Gains { k_x, k_y, k_psi };
+                    sc.law.kanayama =
+                        garcia_twin::sim::controller::kanayama::Gains { k_x, k_y, k_psi };
                     c.push((format!("k_x {k_x} k_y {k_y} k_psi {k_psi}"), sc));
                 }
             }
@@ -500,7 +501,7 @@ fn tune_fair_defaults() {
         for k_d in [2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 16.0, 20.0] {
             for k_psi in [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0] {
                 let mut sc = continuous(ControllerKind::Samson);
-                sc.law.samson = garcia_twin::controller::samson::Gains { k_d, k_psi };
+                sc.law.samson = garcia_twin::sim::controller::samson::Gains { k_d, k_psi };
                 c.push((format!("k_d {k_d} k_psi {k_psi}"), sc));
             }
         }

@@ -4,11 +4,11 @@
 mod common;
 
 use common::*;
-use garcia_twin::geometry::Pose;
-use garcia_twin::plant::twin::{ContactModel, Twin, TwinEnv};
-use garcia_twin::plant::{DynamicSummary, Plant, PlantCommand};
-use garcia_twin::robot::Robot;
-use garcia_twin::scenario::Scenario;
+use garcia_twin::model::geometry::Pose;
+use garcia_twin::model::robot::Robot;
+use garcia_twin::sim::plant::twin::{ContactModel, Twin, TwinEnv};
+use garcia_twin::sim::plant::{DynamicSummary, Plant, PlantCommand};
+use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, Trace};
 
 fn twin_summary(sc: &Scenario) -> DynamicSummary {
@@ -186,11 +186,13 @@ fn battery_energy_of_a_constant_voltage_start_matches_the_motor_model() {
 /// and the battery pays for more than the motors' work on every one.
 #[test]
 fn every_shipped_scenario_solves_its_contacts_exactly_and_closes_its_books() {
-    use garcia_twin::plant::twin::MAX_CONTACT_ITERATIONS;
-    use garcia_twin::scenario::ControlRate;
-    let mut files = garcia_twin::validate::scenario_files(&root().join("scenarios")).unwrap();
+    use garcia_twin::sim::plant::twin::MAX_CONTACT_ITERATIONS;
+    use garcia_twin::sim::scenario::ControlRate;
+    let mut files =
+        garcia_twin::studies::validate::scenario_files(&root().join("scenarios")).unwrap();
     files.extend(
-        garcia_twin::validate::scenario_files(&root().join("scenarios/validation")).unwrap(),
+        garcia_twin::studies::validate::scenario_files(&root().join("scenarios/validation"))
+            .unwrap(),
     );
     assert!(files.len() >= 14, "{files:?}");
     let mut most = 0;

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use garcia_twin::registry::{self, PARAMS};
-use garcia_twin::scenario::Scenario;
+use garcia_twin::model::registry::{self, PARAMS};
+use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, Trace};
 use toml::Value;
 
@@ -142,7 +142,7 @@ enum Outcome {
     Stopped(String),
 }
 
-fn finite_summary(s: &garcia_twin::metrics::Summary) -> Option<String> {
+fn finite_summary(s: &garcia_twin::sim::metrics::Summary) -> Option<String> {
     // serde_json writes NaN and ±inf as null: check the struct's own numbers.
     let mut fields = vec![
         ("duration_s", Some(s.duration_s)),
@@ -187,7 +187,7 @@ fn attempt(dir: &Path, scenario: &Value, asset: Option<&Value>) -> Outcome {
         let mut tr = Trace::default();
         match sim::run(&sc, model, RunOptions::default(), &mut tr) {
             Ok(end) => {
-                let s = garcia_twin::metrics::summarize(
+                let s = garcia_twin::sim::metrics::summarize(
                     model.name(),
                     sc.path.as_ref(),
                     &sc.speed,

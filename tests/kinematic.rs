@@ -4,10 +4,10 @@
 mod common;
 
 use common::*;
-use garcia_twin::metrics;
-use garcia_twin::profile::SpeedProfile;
-use garcia_twin::scenario::ControlRate;
+use garcia_twin::model::speed_profile::SpeedProfile;
 use garcia_twin::sim::Model;
+use garcia_twin::sim::metrics;
+use garcia_twin::sim::scenario::ControlRate;
 
 #[test]
 fn lyapunov_oracle_along_the_continuous_paper_run() {
@@ -37,7 +37,7 @@ fn lyapunov_oracle_along_the_continuous_paper_run() {
     assert!(s.last().unwrap().control.w < 1e-3 * s[0].control.w);
 }
 
-fn check_paper_claims(sc: &garcia_twin::scenario::Scenario) {
+fn check_paper_claims(sc: &garcia_twin::sim::scenario::Scenario) {
     let tr = run(sc, Model::Kinematic);
     let m = summary_of(sc, "kinematic", &tr, None);
     let ts = m.settling_time_s.expect("settles");
@@ -199,7 +199,7 @@ fn bad_scenarios_name_the_file_key_and_reason() {
 
 #[test]
 fn bad_robot_assets_name_the_key() {
-    use garcia_twin::robot::Robot;
+    use garcia_twin::model::robot::Robot;
     let text = std::fs::read_to_string(root().join("assets/garcia.toml")).unwrap();
     let p = std::path::Path::new("bad.toml");
     let e = Robot::from_toml(p, &text.replace("mass = 1.3", "mass = -1.3")).unwrap_err();

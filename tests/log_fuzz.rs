@@ -13,8 +13,8 @@ use std::time::Duration;
 
 use common::bag::{self, Msg};
 use common::*;
-use garcia_twin::log::{Log, LogError, LogSpec};
-use garcia_twin::replay::{self, ReplayModel};
+use garcia_twin::io::run_log::{Log, LogError, LogSpec};
+use garcia_twin::studies::replay::{self, ReplayModel};
 
 /// The values every numeric field takes in turn (the CSV also gets a word and an empty cell).
 const VALUES: [f64; 9] = [
@@ -208,9 +208,9 @@ fn small_csv() -> String {
     let mut sc = paper();
     sc.duration = 0.5;
     let tr = run(&sc, garcia_twin::sim::Model::Dynamic);
-    let rows = garcia_twin::log::run_rows(&sc, &tr.samples);
+    let rows = garcia_twin::io::run_log::run_rows(&sc, &tr.samples);
     let path = scratch("fuzz-csv-base").join("base.csv");
-    garcia_twin::log::csv::write(&path, &rows).unwrap();
+    garcia_twin::io::run_log::csv::write(&path, &rows).unwrap();
     std::fs::read_to_string(&path).unwrap()
 }
 
@@ -218,7 +218,7 @@ fn small_csv() -> String {
 fn every_field_of_a_csv_log_set_to_any_value_is_refused_with_its_place_or_replays_finite() {
     let text = small_csv();
     let lines: Vec<&str> = text.lines().collect();
-    assert!(lines[0].starts_with("# start") && lines[1] == garcia_twin::log::csv::HEADER);
+    assert!(lines[0].starts_with("# start") && lines[1] == garcia_twin::io::run_log::csv::HEADER);
     let header: Vec<&str> = lines[1].split(',').collect();
     let rows = lines.len() - 2;
     assert!(rows > 20, "{rows} rows");

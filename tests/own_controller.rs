@@ -4,10 +4,10 @@
 mod common;
 
 use common::*;
-use garcia_twin::controller::{
+use garcia_twin::sim::controller::{
     ControlError, ControlInput, ControlOutput, Controller, ControllerKind, LawRunner,
 };
-use garcia_twin::scenario::Scenario;
+use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, SimError, Trace};
 
 /// The scenario's own law, built from its parts outside `sim::run`.
@@ -205,7 +205,7 @@ fn the_example_runs_on_both_plants_and_closes_both_recordings() {
             "{line}"
         );
         let file = dir.join(format!("paper_table1-own_controller-{model}.rrd"));
-        let rec = garcia_twin::record::read_back(&file).unwrap();
+        let rec = garcia_twin::io::rrd::read_back(&file).unwrap();
         assert!(rec.has_footer, "{}", file.display());
         assert!(rec.has_entity("world/robot") && rec.has_entity("world/path"));
     }

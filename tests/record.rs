@@ -5,11 +5,11 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::{CONTROL_SERIES, scratch, wheel_series};
-use garcia_twin::arena::{Arena, Obstacle};
-use garcia_twin::geometry::Pose;
-use garcia_twin::record::{self, RecordMeta, Recorder, Sink, read_back};
-use garcia_twin::robot::Geometry;
-use garcia_twin::trace::{ControlSignals, Event, EventKind, Sample, WheelSignals};
+use garcia_twin::io::rrd::{self, RecordMeta, Recorder, Sink, read_back};
+use garcia_twin::model::arena::{Arena, Obstacle};
+use garcia_twin::model::geometry::Pose;
+use garcia_twin::model::robot::Geometry;
+use garcia_twin::sim::trace::{ControlSignals, Event, EventKind, Sample, WheelSignals};
 
 /// A fresh path in this test binary's scratch directory.
 fn tmp(name: &str) -> PathBuf {
@@ -174,7 +174,7 @@ fn kinematic_run_reads_back_with_one_row_per_sample() {
 #[test]
 fn dynamic_run_records_wheels_slip_and_odometry_across_batches() {
     let file = tmp("dynamic.rrd");
-    let n = 2 * record::BATCH_ROWS + 77;
+    let n = 2 * rrd::BATCH_ROWS + 77;
     let data = samples(n, true);
     record(&file, "dynamic", &data);
     let sum = read_back(&file).unwrap();
@@ -245,7 +245,7 @@ fn truncated_file_is_reported_incomplete() {
     let file = tmp("whole.rrd");
     record(&file, "kinematic", &samples(200, false));
     let bytes = std::fs::read(&file).unwrap();
-    assert!(record::has_valid_footer(&bytes));
+    assert!(rrd::has_valid_footer(&bytes));
     let cut = tmp("truncated.rrd");
     std::fs::write(&cut, &bytes[..bytes.len() - 7]).unwrap();
     // Undecodable (Err) is just as incomplete as a missing footer.
@@ -297,7 +297,7 @@ fn overlay_holds_both_plants_and_the_deviation() {
         s.pose.x += 0.03;
         s.pose.y -= 0.04;
     }
-    record::write_overlay(&file, &meta("dynamic"), &kin, &twin).unwrap();
+    rrd::write_overlay(&file, &meta("dynamic"), &kin, &twin).unwrap();
     let sum = read_back(&file).unwrap();
 
     assert!(sum.has_footer && sum.has_blueprint);

@@ -3,7 +3,7 @@
 mod common;
 
 use common::*;
-use garcia_twin::record::read_back;
+use garcia_twin::io::rrd::read_back;
 
 const WORLD: [&str; 7] = [
     "world/path",

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 
 use common::bag;
 use common::*;
-use garcia_twin::log::{Log, LogSpec};
-use garcia_twin::replay::{self, ReplayModel};
-use garcia_twin::scenario::Scenario;
+use garcia_twin::io::run_log::{Log, LogSpec};
+use garcia_twin::sim::scenario::Scenario;
+use garcia_twin::studies::replay::{self, ReplayModel};
 
 fn fixture(name: &str) -> PathBuf {
     root().join("tests/fixtures").join(name)
@@ -233,8 +233,8 @@ fn round_trip_run_log_then_replay_is_at_round_off() {
         let text = std::fs::read_to_string(&log_path).unwrap();
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap(), "# start = rest");
-        assert_eq!(lines.next().unwrap(), garcia_twin::log::csv::HEADER);
-        assert_eq!(log.start, garcia_twin::log::LogStart::Rest);
+        assert_eq!(lines.next().unwrap(), garcia_twin::io::run_log::csv::HEADER);
+        assert_eq!(log.start, garcia_twin::io::run_log::LogStart::Rest);
         assert!((log.duration() - sc.duration).abs() < 0.01);
         let (rep, track) = replay::replay(&ReplayModel::from_scenario(&sc), &log, &[1.0]).unwrap();
         assert!(
@@ -277,7 +277,7 @@ fn round_trip_of_a_closed_loop_run_that_accelerates_at_once_is_at_round_off() {
     let moving = Log::read(
         &log_path,
         &LogSpec {
-            start: Some(garcia_twin::log::LogStart::Moving),
+            start: Some(garcia_twin::io::run_log::LogStart::Moving),
             ..sc.log.clone()
         },
     )
@@ -326,7 +326,7 @@ fn replay_cli_writes_json_csv_and_a_recording_with_three_tracks() {
         text.lines().count(),
         1 + v["poses"].as_u64().unwrap() as usize
     );
-    let rec = garcia_twin::record::read_back(&rrd).unwrap();
+    let rec = garcia_twin::io::rrd::read_back(&rrd).unwrap();
     assert!(rec.has_footer && rec.has_blueprint);
     // Written under a temporary name and renamed: nothing else is left beside it.
     let left: Vec<_> = std::fs::read_dir(&dir)

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use common::*;
 use garcia_twin::sim::Model;
-use garcia_twin::sweep::{self, Plan, Row, RunSettings, Spec, Status, SweepError};
+use garcia_twin::studies::sweep::{self, Plan, Row, RunSettings, Spec, Status, SweepError};
 
 /// The paper scenario, absolute, for sweep files written anywhere.
 fn paper_path() -> String {
@@ -526,7 +526,7 @@ fn the_stop_flag_ends_the_sweep_keeping_the_finished_rows() {
 
 // ------------------------------------------------------- results on disk
 
-use garcia_twin::sweep::results::{Cell, Record, Schema, TIMING_COLUMNS, meta, read_all};
+use garcia_twin::studies::sweep::results::{Cell, Record, Schema, TIMING_COLUMNS, meta, read_all};
 
 /// `garcia-twin sweep ARGS…`, asserting success; returns stdout.
 fn sweep_cli(args: &[&str]) -> String {
@@ -669,7 +669,7 @@ fn the_union_of_shards_equals_the_unsharded_sweep_bit_for_bit() {
         let (_, rows) = read_all(&sharded.join(format!("shard-{i:04}-of-0003.parquet"))).unwrap();
         assert!(
             rows.iter()
-                .all(|r| garcia_twin::sweep::results::run_of(r) % 3 == i)
+                .all(|r| garcia_twin::studies::sweep::results::run_of(r) % 3 == i)
         );
         let m: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(sharded.join(format!("shard-{i:04}-of-0003.manifest.json")))
@@ -691,7 +691,8 @@ fn the_union_of_shards_equals_the_unsharded_sweep_bit_for_bit() {
     assert_eq!(m["total_runs"], 24);
     assert_eq!(m["rows"], 24);
     let r =
-        garcia_twin::sweep::results::ResultsReader::open(&sharded.join("results.parquet")).unwrap();
+        garcia_twin::studies::sweep::results::ResultsReader::open(&sharded.join("results.parquet"))
+            .unwrap();
     assert_eq!(r.meta[meta::SHARD], "0/1");
     assert_eq!(r.meta[meta::SPEC_HASH], m["spec_hash"].as_str().unwrap());
 }
@@ -743,7 +744,7 @@ fn merge_detects_a_missing_shard_a_duplicated_run_and_a_spec_mismatch() {
 /// Rewrite the footer of a results file as if another version of
 /// garcia-twin had written it (same rows, same columns).
 fn stamp_version(path: &Path, version: &str) {
-    let r = garcia_twin::sweep::results::ResultsReader::open(path).unwrap();
+    let r = garcia_twin::studies::sweep::results::ResultsReader::open(path).unwrap();
     let kv: Vec<(String, String)> = r
         .meta
         .iter()
@@ -756,14 +757,18 @@ fn stamp_version(path: &Path, version: &str) {
     let complete = r.meta[meta::COMPLETE].clone();
     let (schema, rows) = read_all(path).unwrap();
     let kv: Vec<(&str, String)> = kv.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
-    let mut w =
-        garcia_twin::sweep::results::ResultsWriter::create(path, schema, &kv, rows.len() as u64)
-            .unwrap();
+    let mut w = garcia_twin::studies::sweep::results::ResultsWriter::create(
+        path,
+        schema,
+        &kv,
+        rows.len() as u64,
+    )
+    .unwrap();
     for rec in rows {
         w.push(rec).unwrap();
     }
     w.finish(&[(meta::COMPLETE, complete)]).unwrap();
-    let back = garcia_twin::sweep::results::ResultsReader::open(path).unwrap();
+    let back = garcia_twin::studies::sweep::results::ResultsReader::open(path).unwrap();
     assert_eq!(back.meta[meta::VERSION], version);
 }
 
@@ -814,7 +819,7 @@ fn merge_and_resume_refuse_results_written_by_another_version() {
     assert!(partial.exists(), "a refused resume leaves the file alone");
     // Without --resume the sweep replaces them.
     sweep_cli(&[s(&f), "--out", s(&whole)]);
-    let r = garcia_twin::sweep::results::ResultsReader::open(&results).unwrap();
+    let r = garcia_twin::studies::sweep::results::ResultsReader::open(&results).unwrap();
     assert_eq!(r.meta[meta::VERSION], ours);
     assert!(!partial.exists());
 }
@@ -865,7 +870,7 @@ fn sigterm_to_run_leaves_a_recording_with_a_valid_footer_and_a_non_zero_exit() {
     assert!(t > 5.0 && t < 3000.0, "t = {t}");
     let bytes = std::fs::read(&rrd).unwrap();
     assert!(
-        garcia_twin::record::has_valid_footer(&bytes),
+        garcia_twin::io::rrd::has_valid_footer(&bytes),
         "{} bytes without a valid footer",
         bytes.len()
     );
@@ -970,7 +975,7 @@ fn dead_pid() -> u32 {
     let mut c = std::process::Command::new("true").spawn().unwrap();
     let pid = c.id();
     c.wait().unwrap();
-    assert!(!garcia_twin::atomic_file::process_alive(pid));
+    assert!(!garcia_twin::io::atomic_file::process_alive(pid));
     pid
 }
 
@@ -1172,7 +1177,7 @@ fn record_failed_writes_recordings_of_exactly_the_runs_that_did_not_settle() {
     let failed: Vec<u64> = rows
         .iter()
         .filter(|r| r[st].as_str() != Some("ok"))
-        .map(garcia_twin::sweep::results::run_of)
+        .map(garcia_twin::studies::sweep::results::run_of)
         .collect();
     // 3 s is too short to settle from the paper's start, 9 s is not.
     assert_eq!(failed, [0, 1]);
@@ -1187,10 +1192,10 @@ fn record_failed_writes_recordings_of_exactly_the_runs_that_did_not_settle() {
     );
     for name in &files {
         let p = out.join("recordings").join(name);
-        assert!(garcia_twin::record::has_valid_footer(
+        assert!(garcia_twin::io::rrd::has_valid_footer(
             &std::fs::read(&p).unwrap()
         ));
-        let rb = garcia_twin::record::read_back(&p).unwrap();
+        let rb = garcia_twin::io::rrd::read_back(&p).unwrap();
         // Every controller update of the 3 s run is in the recording.
         assert_eq!(rb.last_sim_time(), Some(3_000_000_000), "{name}");
     }
@@ -1482,7 +1487,7 @@ fn the_shipped_sweeps_are_valid_and_have_their_documented_sizes() {
 
 // ------------------------------------------- sizes, limits and hostile input
 
-use garcia_twin::sweep::{Check, Limits};
+use garcia_twin::studies::sweep::{Check, Limits};
 
 /// Run `cmd`, killing it and failing if it has not ended after `secs` (a hang
 /// guard, far above what the command needs).

@@ -3,12 +3,12 @@
 
 use std::path::Path;
 
-use garcia_twin::arena::{Arena, Obstacle};
-use garcia_twin::geometry::Pose;
-use garcia_twin::plant::twin::{ContactModel, Twin, TwinEnv, normal_loads};
-use garcia_twin::plant::{Plant, PlantCommand};
-use garcia_twin::robot::Robot;
-use garcia_twin::trace::EventKind;
+use garcia_twin::model::arena::{Arena, Obstacle};
+use garcia_twin::model::geometry::Pose;
+use garcia_twin::model::robot::Robot;
+use garcia_twin::sim::plant::twin::{ContactModel, Twin, TwinEnv, normal_loads};
+use garcia_twin::sim::plant::{Plant, PlantCommand};
+use garcia_twin::sim::trace::EventKind;
 
 const GARCIA_TOML: &str = include_str!("../assets/garcia.toml");
 
@@ -557,7 +557,7 @@ fn per_wheel_radii_are_asset_keys_with_provenance() {
 
 #[test]
 fn a_twin_started_moving_keeps_its_motion() {
-    use garcia_twin::plant::kinematic::unicycle_exact;
+    use garcia_twin::sim::plant::kinematic::unicycle_exact;
     for robot in [Robot::garcia(), ideal_encoders()] {
         let (v, w) = (0.3, 1.2);
         let b = robot.geometry.wheel_separation;
@@ -790,7 +790,7 @@ fn loads_always_sum_to_the_weight() {
     }
 }
 
-fn lifts(events: &[garcia_twin::trace::Event], what: &str) -> bool {
+fn lifts(events: &[garcia_twin::sim::trace::Event], what: &str) -> bool {
     events
         .iter()
         .any(|e| e.kind == EventKind::Warning && e.message.starts_with(&format!("{what} lifts")))

@@ -5,8 +5,8 @@ mod common;
 
 use common::*;
 use garcia_twin::cli::{ValidateArgs, run_validation};
-use garcia_twin::scenario::Scenario;
-use garcia_twin::validate::{ScenarioReport, monte_carlo};
+use garcia_twin::sim::scenario::Scenario;
+use garcia_twin::studies::validate::{ScenarioReport, monte_carlo};
 
 fn args(scenarios: Vec<std::path::PathBuf>, fast: bool) -> ValidateArgs {
     let mut a = ValidateArgs::new(scenarios);
@@ -159,9 +159,9 @@ fn the_docs_table_is_the_current_validation() {
         assert!(r.failures.is_empty(), "{}: {:?}", r.scenario, r.failures);
     }
     let doc = std::fs::read_to_string(root().join("docs/validation.md")).unwrap();
-    let table = garcia_twin::validate::table(&reports);
+    let table = garcia_twin::studies::validate::table(&reports);
     assert_eq!(
-        garcia_twin::validate::current_table(&doc).unwrap(),
+        garcia_twin::studies::validate::current_table(&doc).unwrap(),
         table.trim(),
         "docs/validation.md's table is stale: run `cargo run --release -- validate --readme docs/validation.md`"
     );
@@ -182,7 +182,7 @@ fn validate_report_writes_json_markdown_and_one_overlay_per_scenario() {
             md.contains(&format!("| {name} |")),
             "{name} missing from report.md"
         );
-        let rec = garcia_twin::record::read_back(&dir.join(format!("{name}.rrd"))).unwrap();
+        let rec = garcia_twin::io::rrd::read_back(&dir.join(format!("{name}.rrd"))).unwrap();
         assert!(rec.has_footer);
         for e in [
             "world/kinematic/robot",

@@ -7,8 +7,8 @@ use std::time::Instant;
 use clap::Args;
 
 use super::load_scenario;
-use crate::record::scenario_meta;
-use crate::scenario::{ControlRate, Scenario};
+use crate::io::rrd::scenario_meta;
+use crate::sim::scenario::{ControlRate, Scenario};
 use crate::sim::{self, Model, RunOptions, Trace};
 
 #[derive(Debug, Clone, Args)]
@@ -31,7 +31,7 @@ pub enum BenchWhat {
 }
 
 pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
-    use crate::plant::Plant;
+    use crate::sim::plant::Plant;
     if let Some(BenchWhat::Sweep(s)) = &a.what {
         return super::sweep::cmd_bench_sweep(s);
     }
@@ -91,7 +91,7 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     let t_rec = best(&mut || {
         let meta = scenario_meta(&sc, Model::Dynamic);
         let mut rec =
-            crate::record::Recorder::create(&meta, &[crate::record::Sink::File(file.clone())])?;
+            crate::io::rrd::Recorder::create(&meta, &[crate::io::rrd::Sink::File(file.clone())])?;
         let mut tr = Trace::default();
         run_with(&sc, Model::Dynamic, &mut sim::Tee(&mut tr, &mut rec))?;
         rec.finish()?;
@@ -113,16 +113,17 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     // interleaved chunks of 500 steps and taking each one's fastest chunk:
     // on a shared machine the two see the same load.
     let steps = sc.clock().steps_in(sc.duration).max(1);
-    let cmd = crate::plant::PlantCommand {
+    let cmd = crate::sim::plant::PlantCommand {
         v: 0.0,
         omega: 0.0,
         wheel_speeds: [4.0, 5.0],
     };
     let chunk = 500u64;
     let chunks = (steps / chunk).max(1) * u64::from(a.repeat.max(1));
-    let mut tw = crate::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose)?;
+    let mut tw = crate::sim::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose)?;
     tw.set_command(&cmd);
-    let mut bare = crate::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?;
+    let mut bare =
+        crate::sim::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?;
     // The same body coasting at the twin's speed under these commands (r ω̄,
     // r Δω / B) and touched every step as the twin touches it.
     let r = sc.robot.geometry.wheel_radius;
@@ -131,7 +132,7 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         r * (cmd.wheel_speeds[1] - cmd.wheel_speeds[0]) / sc.robot.geometry.wheel_separation,
     );
     let mut coasting =
-        crate::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?
+        crate::sim::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?
             .driven(v, w);
     let (mut t_step, mut t_bare, mut t_coast) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
     let time = |f: &mut dyn FnMut(), best: &mut f64| {
@@ -162,13 +163,13 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     );
 
     // Calibration: four parameters on a 60 s log (once: it takes seconds).
-    let (log, model, params) = crate::calibrate::bench_case(&sc)?;
+    let (log, model, params) = crate::studies::calibrate::bench_case(&sc)?;
     let t = Instant::now();
-    let (cal, _) = crate::calibrate::calibrate(
+    let (cal, _) = crate::studies::calibrate::calibrate(
         std::slice::from_ref(&log),
         &model,
         &params,
-        crate::calibrate::Options::default(),
+        crate::studies::calibrate::Options::default(),
     )?;
     println!(
         "  calibrate 4 parameters, 60 s log:     {:8.2} s  ({} evaluations of {} segments, {} threads; replay error {:.2} → {:.2} mm)",

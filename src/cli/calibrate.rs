@@ -10,8 +10,8 @@ use super::common::{commit_unless_interrupted, unless_interrupted_then};
 use super::output::{errln, out, outln};
 use super::replay::{LogArgs, iterations, log_stem, number, read_log};
 use super::{check_writable, flags};
-use crate::calibrate::{self, DEFAULT_HORIZON, Options, asset};
-use crate::replay::ReplayModel;
+use crate::studies::calibrate::{self, DEFAULT_HORIZON, Options, asset};
+use crate::studies::replay::ReplayModel;
 
 #[derive(Debug, Clone, Args)]
 pub struct CalibrateArgs {
@@ -101,7 +101,7 @@ pub(super) fn cmd_calibrate(a: &CalibrateArgs) -> anyhow::Result<ExitCode> {
     let mut v = serde_json::to_value(&cal)?;
     v["asset"] = out.display().to_string().into();
     if let Some(p) = &a.report {
-        staged.push(crate::atomic_file::stage(
+        staged.push(crate::io::atomic_file::stage(
             p,
             serde_json::to_string_pretty(&v)?,
         )?);

@@ -13,7 +13,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use super::output::errln;
 use super::{CLI_FILE, check_writable, flags};
 use crate::error::ConfigError;
-use crate::metrics::DEFAULT_SETTLE_TOL;
+use crate::sim::metrics::DEFAULT_SETTLE_TOL;
 
 /// `--settle-tol` (run, validate, compare).
 #[derive(Debug, Clone, Copy, Args)]
@@ -123,14 +123,14 @@ pub fn interrupted(what: &str) -> ExitCode {
 /// Rename a command's staged outputs into place, unless a stop came first:
 /// then they are removed (dropped) and the exit status is 130.
 pub fn commit_unless_interrupted(
-    files: Vec<crate::atomic_file::Staged>,
+    files: Vec<crate::io::atomic_file::Staged>,
     what: &str,
 ) -> anyhow::Result<Result<(), ExitCode>> {
     if crate::interrupt::requested() {
         drop(files);
         return Ok(Err(interrupted(what)));
     }
-    crate::atomic_file::commit_all(files)?;
+    crate::io::atomic_file::commit_all(files)?;
     Ok(Ok(()))
 }
 
@@ -141,9 +141,9 @@ pub fn commit_unless_interrupted(
 pub fn stage_readme(
     md: &Path,
     replace: impl FnOnce(&str) -> anyhow::Result<String>,
-) -> anyhow::Result<crate::atomic_file::Staged> {
+) -> anyhow::Result<crate::io::atomic_file::Staged> {
     let ctx = || format!("`--readme` {}", md.display());
     let text = std::fs::read_to_string(md).with_context(ctx)?;
     let new = replace(&text).with_context(ctx)?;
-    crate::atomic_file::stage(md, new).with_context(ctx)
+    crate::io::atomic_file::stage(md, new).with_context(ctx)
 }

@@ -12,10 +12,10 @@ use super::common::{
     stage_readme, unless_interrupted, worker_pool,
 };
 use super::output::{errln, outln};
-use crate::compare::{self, CompareOptions, Progress, ScenarioComparison};
-use crate::controller::ControllerKind;
 use crate::error::ConfigError;
 use crate::sim::Model;
+use crate::sim::controller::ControllerKind;
+use crate::studies::compare::{self, CompareOptions, Progress, ScenarioComparison};
 
 #[derive(Debug, Clone, Args)]
 pub struct CompareArgs {
@@ -137,7 +137,7 @@ pub(super) fn cmd_compare(a: &CompareArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(md) = &a.readme {
         staged.push(stage_readme(md, |text| {
-            crate::markdown::replace_between(
+            crate::io::markdown::replace_between(
                 text,
                 compare::TABLE_BEGIN,
                 compare::TABLE_END,

@@ -18,8 +18,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use crate::error::{Checker, ConfigError};
-use crate::scenario::{ControlRate, Scenario, default_scenario_path};
-use crate::schedule::Ticker;
+use crate::model::clock::Ticker;
+use crate::sim::scenario::{ControlRate, Scenario, default_scenario_path};
 use output::errln;
 
 pub use bench::BenchArgs;
@@ -173,7 +173,7 @@ pub fn scenario_files_of(
     let mut files = Vec::new();
     for r in roots {
         if r.is_dir() {
-            files.extend(crate::validate::scenario_files(&r)?);
+            files.extend(crate::studies::validate::scenario_files(&r)?);
         } else {
             files.push(r);
         }
@@ -182,7 +182,7 @@ pub fn scenario_files_of(
 }
 
 /// Fail early if a file cannot be created at `path` (see
-/// [`crate::atomic_file::check_writable`]: nothing is created under `path`).
+/// [`crate::io::atomic_file::check_writable`]: nothing is created under `path`).
 pub fn check_writable(path: &Path) -> anyhow::Result<()> {
-    crate::atomic_file::check_writable(path)
+    crate::io::atomic_file::check_writable(path)
 }

@@ -9,9 +9,9 @@ use clap::Args;
 use super::common::{commit_unless_interrupted, interrupted};
 use super::output::{out, outln};
 use super::{check_writable, flags};
-use crate::log::{Log, LogSpec};
-use crate::replay::{self, DEFAULT_HORIZONS, ReplayModel};
-use crate::scenario::Scenario;
+use crate::io::run_log::{Log, LogSpec};
+use crate::sim::scenario::Scenario;
+use crate::studies::replay::{self, DEFAULT_HORIZONS, ReplayModel};
 
 /// How to read a log and what world to replay it in (shared with `calibrate`).
 #[derive(Debug, Clone, Args)]
@@ -44,7 +44,7 @@ pub struct LogArgs {
     /// (the speeds of a fit to the first poses, zero below 2 mm/s and 0.02 rad/s)
     /// [default: the CSV's `# start = …` line, else auto].
     #[arg(long, value_name = "START")]
-    pub start: Option<crate::log::LogStart>,
+    pub start: Option<crate::io::run_log::LogStart>,
 }
 
 impl LogArgs {
@@ -57,7 +57,7 @@ impl LogArgs {
         };
         if let (Some(a), Some(_)) = (&self.asset, &self.scenario) {
             // The asset as it is: the scenario's [robot] overrides belong to its own asset.
-            let robot = crate::robot::Robot::load(a)?;
+            let robot = crate::model::robot::Robot::load(a)?;
             sc.controller_wheel_radius = robot.geometry.wheel_radius;
             sc.controller_wheel_separation = robot.geometry.wheel_separation;
             sc.robot = robot;
@@ -73,14 +73,14 @@ impl LogArgs {
         spec.receive_time |= self.receive_time;
         if let Some(g) = self.max_gap {
             f.positive("--max-gap", g)?;
-            if g > crate::log::MAX_MAX_GAP {
+            if g > crate::io::run_log::MAX_MAX_GAP {
                 return Err(f
                     .err(
                         "--max-gap",
                         format!(
                             "{} s is longer than the {} s allowed",
-                            crate::log::show(g),
-                            crate::log::show(crate::log::MAX_MAX_GAP)
+                            crate::io::run_log::show(g),
+                            crate::io::run_log::show(crate::io::run_log::MAX_MAX_GAP)
                         ),
                     )
                     .into());
@@ -198,7 +198,7 @@ pub(super) fn cmd_replay(a: &ReplayArgs) -> anyhow::Result<ExitCode> {
     }
     let mut staged = Vec::new();
     if let Some(p) = &out {
-        let mut meta = crate::record::scenario_meta(&sc, crate::sim::Model::Dynamic);
+        let mut meta = crate::io::rrd::scenario_meta(&sc, crate::sim::Model::Dynamic);
         meta.scenario_name = log_stem(&a.log);
         meta.path_points.clear();
         staged.push(

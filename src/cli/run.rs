@@ -9,9 +9,9 @@ use clap::{Args, Parser};
 use super::common::SettleArgs;
 use super::output::{errln, outln};
 use super::{CLI_FILE, DEFAULT_CONNECT_URL, check_writable, flags, load_scenario};
-use crate::experiment::{RunReport, execute};
-use crate::record::scenario_meta;
-use crate::scenario::{ControlRate, Scenario};
+use crate::io::rrd::scenario_meta;
+use crate::sim::experiment::{RunReport, execute};
+use crate::sim::scenario::{ControlRate, Scenario};
 use crate::sim::{self, Model, RunOptions, SimError};
 
 #[derive(Debug, Clone, Args)]
@@ -57,7 +57,7 @@ pub struct RunArgs {
     )]
     pub connect: Option<String>,
     /// Display rate of poses in the recording [Hz] (scalars are recorded at full rate).
-    #[arg(long, value_name = "HZ", default_value_t = crate::record::DEFAULT_POSE_RATE_HZ)]
+    #[arg(long, value_name = "HZ", default_value_t = crate::io::rrd::DEFAULT_POSE_RATE_HZ)]
     pub pose_rate: f64,
     /// Test hook: make the measured pose NaN from this time on [s].
     #[arg(long, hide = true, value_name = "S")]
@@ -106,10 +106,10 @@ pub(super) fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     });
     let mut sinks = Vec::new();
     if let Some(f) = &out_file {
-        sinks.push(crate::record::Sink::File(f.clone()));
+        sinks.push(crate::io::rrd::Sink::File(f.clone()));
     }
     if let Some(url) = &a.connect {
-        sinks.push(crate::record::Sink::Connect(url.clone()));
+        sinks.push(crate::io::rrd::Sink::Connect(url.clone()));
     }
     // Opened before the simulation: an unwritable --out fails here, not after the run.
     let mut recorder = if sinks.is_empty() {
@@ -118,7 +118,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         let mut meta = scenario_meta(&sc, a.model);
         meta.pose_rate_hz = a.pose_rate;
         Some(
-            crate::record::Recorder::create(&meta, &sinks).with_context(|| match &out_file {
+            crate::io::rrd::Recorder::create(&meta, &sinks).with_context(|| match &out_file {
                 Some(f) => format!("cannot record to {}", f.display()),
                 None => "cannot connect to the viewer".to_string(),
             })?,
@@ -144,10 +144,13 @@ pub(super) fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         rec.finish().context("cannot finish the recording")?;
     }
     if let Some(csv) = &a.csv {
-        crate::csv::write(csv, &report.trace.samples)?;
+        crate::io::trace_csv::write(csv, &report.trace.samples)?;
     }
     if let Some(log) = &a.log {
-        crate::log::csv::write(log, &crate::log::run_rows(&sc, &report.trace.samples))?;
+        crate::io::run_log::csv::write(
+            log,
+            &crate::io::run_log::run_rows(&sc, &report.trace.samples),
+        )?;
     }
     print_summary(&sc, &report, a.json, out_file.as_deref())?;
     match res {
@@ -225,8 +228,8 @@ fn print_summary(
 }
 
 /// The settling time and the end of the run, as log entries.
-fn log_outcome(rec: &mut crate::record::Recorder, r: &RunReport, res: &Result<(), SimError>) {
-    use crate::trace::{Event, EventKind};
+fn log_outcome(rec: &mut crate::io::rrd::Recorder, r: &RunReport, res: &Result<(), SimError>) {
+    use crate::sim::trace::{Event, EventKind};
     let s = &r.summary;
     if let Some(t) = s.settling_time_s {
         rec.event(&Event {

@@ -14,9 +14,9 @@ use super::common::{checked_threads, progress_bar, worker_pool};
 use super::output::{errln, out, outln};
 use super::{CLI_FILE, flags};
 use crate::error::ConfigError;
-use crate::sweep::plan::{Check, Limits, Size};
-use crate::sweep::spec::count_str;
-use crate::sweep::{self, JobOptions, Plan, Record, Row, Shard, Spec, Status};
+use crate::studies::sweep::plan::{Check, Limits, Size};
+use crate::studies::sweep::spec::count_str;
+use crate::studies::sweep::{self, JobOptions, Plan, Record, Row, Shard, Spec, Status};
 
 #[derive(Debug, Clone, Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -472,7 +472,7 @@ pub struct BenchSweepArgs {
 /// `garcia-twin bench sweep`: the sweep targets of issue 9, measured.
 pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
     use crate::sim::{Model, RunOptions, Trace};
-    use crate::sweep::results::{ResultsWriter, Schema};
+    use crate::studies::sweep::results::{ResultsWriter, Schema};
     if cfg!(debug_assertions) {
         errln!("warning: a debug build; run `cargo run --release -- bench sweep`");
     }
@@ -481,9 +481,9 @@ pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
     }
     let dir = std::env::temp_dir().join(format!("garcia-twin-bench-sweep-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let base = crate::scenario::default_scenario_path();
+    let base = crate::sim::scenario::default_scenario_path();
     let file = dir.join("twin.toml");
-    crate::atomic_file::write(
+    crate::io::atomic_file::write(
         &file,
         format!(
             "base = {:?}\nmodels = [\"dynamic\"]\nseeds = {}\n",
@@ -552,7 +552,7 @@ pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
     let t = Instant::now();
     let mut summary = None;
     for _ in 0..20 {
-        summary = Some(crate::metrics::summarize(
+        summary = Some(crate::sim::metrics::summarize(
             "dynamic",
             sc.path.as_ref(),
             &sc.speed,
@@ -608,7 +608,7 @@ pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
             let n1 = 100.min(runs);
             let n2 = runs.div_ceil(n1);
             let f = dir.join(format!("kin-{runs}.toml"));
-            crate::atomic_file::write(
+            crate::io::atomic_file::write(
                 &f,
                 format!(
                     "base = {:?}\nmodels = [\"kinematic\"]\n[[axis]]\nkey = \"duration\"\nvalues = [10.0]\n[[axis]]\nkey = \"controller.gains.k1\"\nlinspace = [0.5, 3.0, {n1}]\n[[axis]]\nkey = \"controller.gains.k2\"\nlinspace = [0.5, 3.0, {n2}]\n",

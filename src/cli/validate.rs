@@ -11,9 +11,9 @@ use super::common::{
     stage_readme, unless_interrupted, worker_pool,
 };
 use super::output::{errln, outln};
-use crate::record::scenario_meta;
-use crate::scenario::Scenario;
+use crate::io::rrd::scenario_meta;
 use crate::sim::Model;
+use crate::sim::scenario::Scenario;
 
 #[derive(Debug, Clone, Args)]
 pub struct ValidateArgs {
@@ -69,7 +69,9 @@ pub fn validation_set(a: &ValidateArgs) -> anyhow::Result<Vec<Scenario>> {
 }
 
 /// Run the validation and return the reports (used by the command and the tests).
-pub fn run_validation(a: &ValidateArgs) -> anyhow::Result<Vec<crate::validate::ScenarioReport>> {
+pub fn run_validation(
+    a: &ValidateArgs,
+) -> anyhow::Result<Vec<crate::studies::validate::ScenarioReport>> {
     use rayon::prelude::*;
 
     // Installed first: a stop during start-up is one too.
@@ -81,7 +83,7 @@ pub fn run_validation(a: &ValidateArgs) -> anyhow::Result<Vec<crate::validate::S
         prepare_report_dir(dir)?;
     }
     let bar = progress_bar(set.len() as u64, "{bar:30} {pos}/{len} {msg}");
-    let opts = crate::validate::ValidateOptions {
+    let opts = crate::studies::validate::ValidateOptions {
         seeds,
         keep_traces: a.report.is_some(),
         settle_tol,
@@ -91,7 +93,7 @@ pub fn run_validation(a: &ValidateArgs) -> anyhow::Result<Vec<crate::validate::S
     let reports = pool.install(|| {
         set.par_iter()
             .map(|sc| {
-                let r = crate::validate::validate_scenario(sc, &opts);
+                let r = crate::studies::validate::validate_scenario(sc, &opts);
                 bar.inc(1);
                 bar.set_message(sc.name.clone());
                 r
@@ -119,13 +121,16 @@ pub(super) fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(md) = &a.readme {
         staged.push(stage_readme(md, |text| {
-            crate::validate::replace_table(text, &crate::validate::table(&reports))
+            crate::studies::validate::replace_table(
+                text,
+                &crate::studies::validate::table(&reports),
+            )
         })?);
     }
     if let Err(code) = commit_unless_interrupted(staged, "no report written")? {
         return Ok(code);
     }
-    outln!("{}", crate::validate::table(&reports));
+    outln!("{}", crate::studies::validate::table(&reports));
     for r in &reports {
         outln!("{}", r.explanation);
     }
@@ -150,8 +155,8 @@ pub(super) fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
 /// (the stop flag is polled after each), `report.json` and `report.md`.
 fn stage_report(
     dir: &Path,
-    reports: &mut [crate::validate::ScenarioReport],
-) -> anyhow::Result<Vec<crate::atomic_file::Staged>> {
+    reports: &mut [crate::studies::validate::ScenarioReport],
+) -> anyhow::Result<Vec<crate::io::atomic_file::Staged>> {
     let stop = Some(crate::interrupt::install());
     let mut staged = Vec::new();
     for r in reports.iter_mut() {
@@ -161,7 +166,7 @@ fn stage_report(
             let meta = scenario_meta(&sc, Model::Dynamic);
             let file = dir.join(format!("{}.rrd", r.scenario));
             staged.push(
-                crate::record::stage_overlay(&file, &meta, &kin.samples, &twin.samples)
+                crate::io::rrd::stage_overlay(&file, &meta, &kin.samples, &twin.samples)
                     .with_context(|| format!("cannot write {}", file.display()))?,
             );
         }
@@ -169,12 +174,15 @@ fn stage_report(
     crate::interrupt::check(stop)?;
     let json = serde_json::to_string_pretty(&*reports)?;
     staged.push(
-        crate::atomic_file::stage(&dir.join("report.json"), json)
+        crate::io::atomic_file::stage(&dir.join("report.json"), json)
             .context("cannot write report.json")?,
     );
     staged.push(
-        crate::atomic_file::stage(&dir.join("report.md"), crate::validate::markdown(reports))
-            .context("cannot write report.md")?,
+        crate::io::atomic_file::stage(
+            &dir.join("report.md"),
+            crate::studies::validate::markdown(reports),
+        )
+        .context("cannot write report.md")?,
     );
     Ok(staged)
 }

@@ -6,11 +6,11 @@ pub mod bag;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Output};
 
-use garcia_twin::metrics::{Summary, summarize};
-use garcia_twin::plant::DynamicSummary;
-use garcia_twin::scenario::Scenario;
+use garcia_twin::sim::metrics::{Summary, summarize};
+use garcia_twin::sim::plant::DynamicSummary;
+use garcia_twin::sim::scenario::Scenario;
+use garcia_twin::sim::trace::Sample;
 use garcia_twin::sim::{self, Model, RunOptions, Trace};
-use garcia_twin::trace::Sample;
 
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -252,7 +252,7 @@ pub fn file_names(dir: &Path) -> Vec<String> {
 pub fn temporaries(dir: &Path) -> Vec<String> {
     file_names(dir)
         .into_iter()
-        .filter(|n| garcia_twin::atomic_file::parse_temp_name(n).is_some())
+        .filter(|n| garcia_twin::io::atomic_file::parse_temp_name(n).is_some())
         .collect()
 }
 

@@ -1,0 +1,328 @@
+//! ROS 2 bags in MCAP (`ros2 bag record -s mcap`), read with the `mcap` crate
+//! and decoded by [`super::cdr`]: no ROS installation needed.
+//!
+//! Poses come from `geometry_msgs/msg/PoseStamped` (motion capture) or
+//! `nav_msgs/msg/Odometry`; commands from `geometry_msgs/msg/Twist` (a
+//! `/cmd_vel`-style topic) or `std_msgs/msg/Float64MultiArray` (`[left, right]`
+//! wheel set-points). A topic given by name must exist and have one of these
+//! types; without a name, the only topic of a fitting type is taken. Header
+//! stamps are used over receive times when the message has a header.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::cdr::{self, FLOAT64_MULTI_ARRAY, ODOMETRY, POSE_STAMPED, TWIST};
+use super::{
+    Log, LogError, LogSpec, POSITION, SPEED, Timed, WHEEL_SPEED, YAW_RATE, check_log, check_series,
+    pair_check,
+};
+use crate::model::geometry::Pose;
+
+const POSE_TYPES: [&str; 2] = [POSE_STAMPED, ODOMETRY];
+const COMMAND_TYPES: [&str; 2] = [TWIST, FLOAT64_MULTI_ARRAY];
+
+/// One topic's messages in file order.
+struct Topic {
+    schema: String,
+    encoding: String,
+    /// (receive time [ns], CDR payload).
+    messages: Vec<(u64, Vec<u8>)>,
+}
+
+/// The `.mcap` file of a bag: the path itself, or the only `.mcap` in a bag directory.
+pub fn mcap_file(path: &Path) -> Result<PathBuf, LogError> {
+    if !path.is_dir() {
+        return Ok(path.to_path_buf());
+    }
+    let entries = std::fs::read_dir(path)
+        .map_err(|e| LogError::new(path, "<bag>", format!("cannot list the bag directory: {e}")))?;
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    files.sort();
+    match files.len() {
+        1 => Ok(files.remove(0)),
+        0 => Err(LogError::new(
+            path,
+            "<bag>",
+            "no .mcap file in the bag directory (record with `ros2 bag record -s mcap`)",
+        )),
+        n => Err(LogError::new(
+            path,
+            "<bag>",
+            format!(
+                "{n} .mcap files in the bag directory (split bags are not supported): name one"
+            ),
+        )),
+    }
+}
+
+fn topics(path: &Path, bytes: &[u8]) -> Result<BTreeMap<String, Topic>, LogError> {
+    let stream = mcap::MessageStream::new(bytes)
+        .map_err(|e| LogError::new(path, "<file>", format!("not a readable MCAP file: {e}")))?;
+    let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
+    for (n, m) in stream.enumerate() {
+        let m = m.map_err(|e| {
+            LogError::new(
+                path,
+                format!("record of message {}", n + 1),
+                format!("corrupt MCAP: {e}"),
+            )
+        })?;
+        let ch = &m.channel;
+        let t = topics.entry(ch.topic.clone()).or_insert_with(|| Topic {
+            schema: ch
+                .schema
+                .as_ref()
+                .map_or_else(String::new, |s| s.name.clone()),
+            encoding: ch.message_encoding.clone(),
+            messages: Vec::new(),
+        });
+        t.messages.push((m.log_time, m.data.into_owned()));
+    }
+    Ok(topics)
+}
+
+/// Pick the topic named by `wanted` (checking its type), or the only topic of an accepted type.
+fn choose<'a>(
+    path: &Path,
+    topics: &'a BTreeMap<String, Topic>,
+    wanted: Option<&str>,
+    accepted: &[&str],
+    what: &str,
+    flag: &str,
+) -> Result<(&'a str, &'a Topic), LogError> {
+    let listing = || {
+        topics
+            .iter()
+            .map(|(k, t)| format!("{k} ({})", t.schema))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let (name, topic) = match wanted {
+        Some(w) => {
+            let (k, t) = topics.get_key_value(w).ok_or_else(|| {
+                LogError::new(
+                    path,
+                    format!("topic {w}"),
+                    format!(
+                        "no such topic with messages in the bag; it has: {}",
+                        listing()
+                    ),
+                )
+            })?;
+            if !accepted.contains(&t.schema.as_str()) {
+                return Err(LogError::new(
+                    path,
+                    format!("topic {w}"),
+                    format!(
+                        "has type {}, but {what} must be {}",
+                        t.schema,
+                        accepted.join(" or ")
+                    ),
+                ));
+            }
+            (k.as_str(), t)
+        }
+        None => {
+            let fits: Vec<_> = topics
+                .iter()
+                .filter(|(_, t)| accepted.contains(&t.schema.as_str()))
+                .collect();
+            match fits.as_slice() {
+                [(k, t)] => (k.as_str(), *t),
+                [] => {
+                    return Err(LogError::new(
+                        path,
+                        "<bag>",
+                        format!(
+                            "no topic of {what} ({}); the bag has: {}",
+                            accepted.join(" or "),
+                            listing()
+                        ),
+                    ));
+                }
+                many => {
+                    let names: Vec<&str> = many.iter().map(|(k, _)| k.as_str()).collect();
+                    return Err(LogError::new(
+                        path,
+                        "<bag>",
+                        format!(
+                            "several topics of {what}: {}; choose one with {flag}",
+                            names.join(", ")
+                        ),
+                    ));
+                }
+            }
+        }
+    };
+    if topic.encoding != "cdr" {
+        return Err(LogError::new(
+            path,
+            format!("topic {name}"),
+            format!(
+                "message encoding `{}`, expected `cdr` (ROS 2)",
+                topic.encoding
+            ),
+        ));
+    }
+    Ok((name, topic))
+}
+
+/// A message's place in errors: its index on its topic and its log (receive)
+/// time, as `ros2 bag` tools show it (seconds and nanoseconds since the epoch).
+fn message_at(topic: &str, i: usize, log_time_ns: u64) -> String {
+    format!(
+        "message {} on {topic} (log time {}.{:09} s)",
+        i + 1,
+        log_time_ns / 1_000_000_000,
+        log_time_ns % 1_000_000_000
+    )
+}
+
+/// Largest departure of a quaternion's norm from 1 that passes without a warning.
+pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
+/// Read and check a bag.
+pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
+    let file = mcap_file(path)?;
+    let bytes = std::fs::read(&file)
+        .map_err(|e| LogError::new(&file, "<file>", format!("cannot read the bag: {e}")))?;
+    let topics = topics(&file, &bytes)?;
+    let (pose_name, pose_topic) = choose(
+        &file,
+        &topics,
+        spec.pose_topic.as_deref(),
+        &POSE_TYPES,
+        "poses",
+        "--pose-topic",
+    )?;
+    let (cmd_name, cmd_topic) = choose(
+        &file,
+        &topics,
+        spec.command_topic.as_deref(),
+        &COMMAND_TYPES,
+        "commands",
+        "--command-topic",
+    )?;
+    let pose_at = |i: usize, log_time: u64| message_at(pose_name, i, log_time);
+    let cmd_at = |i: usize, log_time: u64| message_at(cmd_name, i, log_time);
+
+    // Poses: the header stamp (unless receive times are asked for).
+    let decode_pose = if pose_topic.schema == POSE_STAMPED {
+        cdr::pose_stamped
+    } else {
+        cdr::odometry
+    };
+    let mut raw_poses: Vec<(i128, Pose)> = Vec::with_capacity(pose_topic.messages.len());
+    // Quaternions off unit norm: how many, the first, the extremes.
+    let (mut off_unit, mut first_off, mut norms) = (0usize, None, (f64::INFINITY, 0.0f64));
+    for (i, (log_time, data)) in pose_topic.messages.iter().enumerate() {
+        let err = |r: String| {
+            LogError::new(
+                &file,
+                pose_at(i, *log_time),
+                format!("{}: {r}", pose_topic.schema),
+            )
+        };
+        let m = decode_pose(data).map_err(err)?;
+        if let Some(r) = POSITION.check("pose.position.z", m.z) {
+            return Err(err(r));
+        }
+        if (m.quaternion_norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+            off_unit += 1;
+            first_off.get_or_insert(i);
+            norms = (
+                norms.0.min(m.quaternion_norm),
+                norms.1.max(m.quaternion_norm),
+            );
+        }
+        // i128: a receive time past i64's nanoseconds (year 2262) must not wrap.
+        let ns = if spec.receive_time {
+            i128::from(*log_time)
+        } else {
+            i128::from(m.stamp_ns)
+        };
+        raw_poses.push((ns, m.pose));
+    }
+    let Some(&(t0, _)) = raw_poses.first() else {
+        return Err(LogError::new(
+            &file,
+            format!("topic {pose_name}"),
+            "no messages",
+        ));
+    };
+    let rel = |ns: i128| (ns - t0) as f64 * 1e-9;
+    let poses: Vec<Timed<Pose>> = raw_poses
+        .iter()
+        .map(|&(ns, p)| Timed {
+            t: rel(ns),
+            value: p,
+        })
+        .collect();
+    let pose_times = |i: usize| pose_at(i, pose_topic.messages[i].0);
+    let pose_check = |p: &Pose| {
+        POSITION
+            .check("pose.position.x", p.x)
+            .or_else(|| POSITION.check("pose.position.y", p.y))
+    };
+    check_series(&file, &poses, pose_check, spec.max_gap(), pose_times)?;
+
+    // Commands: Twist and Float64MultiArray have no header, so their receive time.
+    let mut commands = Vec::with_capacity(cmd_topic.messages.len());
+    for (i, (log_time, data)) in cmd_topic.messages.iter().enumerate() {
+        let v = if cmd_topic.schema == TWIST {
+            cdr::twist(data)
+        } else {
+            cdr::wheel_array(data)
+        }
+        .map_err(|r| {
+            LogError::new(
+                &file,
+                cmd_at(i, *log_time),
+                format!("{}: {r}", cmd_topic.schema),
+            )
+        })?;
+        commands.push(Timed {
+            t: rel(i128::from(*log_time)),
+            value: v,
+        });
+    }
+    let check = if cmd_topic.schema == TWIST {
+        pair_check(["linear.x", "angular.z"], [SPEED, YAW_RATE])
+    } else {
+        pair_check(["data[left]", "data[right]"], [WHEEL_SPEED, WHEEL_SPEED])
+    };
+    check_series(&file, &commands, check, spec.max_gap(), |i| {
+        cmd_at(i, cmd_topic.messages[i].0)
+    })?;
+    let (wheels, twist) = if cmd_topic.schema == TWIST {
+        (None, Some(commands))
+    } else {
+        (Some(commands), None)
+    };
+    let mut warnings = Vec::new();
+    if let Some(i) = first_off {
+        warnings.push(format!(
+            "{}: {off_unit} of {} orientations on {pose_name} are not unit quaternions \
+             (norm from {} to {}, first at {}); the reader normalises them",
+            file.display(),
+            poses.len(),
+            crate::io::run_log::show_fixed(norms.0, 4),
+            crate::io::run_log::show_fixed(norms.1, 4),
+            pose_at(i, pose_topic.messages[i].0)
+        ));
+    }
+    let log = Log {
+        source: path.to_path_buf(),
+        poses,
+        wheels,
+        twist,
+        ticks: None,
+        start: super::LogStart::Auto,
+        warnings,
+    };
+    check_log(&log)?;
+    Ok(log)
+}

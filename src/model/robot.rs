@@ -1,0 +1,472 @@
+//! The robot asset: geometry, inertia, wheels, motors and the wheel-speed
+//! inner loop of a (2,0) robot, read from a TOML file in `assets/`.
+//!
+//! Every numeric parameter may carry a provenance string in the section's
+//! `provenance` table (`measured`, `sourced: …` or `estimated: …`), so that a
+//! user can see which numbers to replace with measurements of their own robot.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::{Checker, ConfigError, ConfigWarning, parse_toml};
+
+/// Geometry of the chassis and drive axle, body frame (REP 103): x forward
+/// from the axle midpoint P, y left.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Geometry {
+    /// Wheel radius r \[m\] (ros2_controllers `wheel_radius`), of both wheels
+    /// unless `wheel_radius_left` / `wheel_radius_right` say otherwise.
+    pub wheel_radius: f64,
+    /// Radius of the left wheel \[m\], if it differs from `wheel_radius`
+    /// (unequal wheels: UMBmark's diameter ratio E_d = r_R / r_L).
+    #[serde(default)]
+    pub wheel_radius_left: Option<f64>,
+    /// Radius of the right wheel \[m\], if it differs from `wheel_radius`.
+    #[serde(default)]
+    pub wheel_radius_right: Option<f64>,
+    /// Distance B between the wheel contact points \[m\] (ros2_controllers `wheel_separation`).
+    pub wheel_separation: f64,
+    /// Footprint length, nose to tail \[m\].
+    pub length: f64,
+    /// Footprint width, wheels included \[m\].
+    pub width: f64,
+    /// Distance from the axle forward to the nose \[m\].
+    pub axle_to_nose: f64,
+    /// Chassis height \[m\] (display only).
+    #[serde(default = "default_height")]
+    pub height: f64,
+    #[serde(default)]
+    pub provenance: BTreeMap<String, String>,
+}
+
+fn default_height() -> f64 {
+    0.10
+}
+
+impl Geometry {
+    /// `[left, right]` wheel radii \[m\]: each wheel's own key, else `wheel_radius`.
+    pub fn wheel_radii(&self) -> [f64; 2] {
+        [
+            self.wheel_radius_left.unwrap_or(self.wheel_radius),
+            self.wheel_radius_right.unwrap_or(self.wheel_radius),
+        ]
+    }
+}
+
+/// Mass properties of the whole robot.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Inertia {
+    /// Total mass \[kg\].
+    pub mass: f64,
+    /// Yaw moment of inertia about the centre of mass [kg m²].
+    pub yaw_inertia: f64,
+    /// Centre of mass in the body frame, x forward of the axle \[m\] (negative: behind).
+    pub com_x: f64,
+    /// Centre of mass in the body frame, y left of the centre line \[m\].
+    #[serde(default)]
+    pub com_y: f64,
+    /// Height of the centre of mass above the floor \[m\]; 0 keeps the wheel
+    /// loads at their static values whatever the acceleration.
+    #[serde(default)]
+    pub com_z: f64,
+    #[serde(default)]
+    pub provenance: BTreeMap<String, String>,
+}
+
+/// The driven wheels and the passive caster/skid.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Wheels {
+    /// Spin inertia of one wheel about its axle, without the motor [kg m²].
+    pub wheel_inertia: f64,
+    /// Caster/skid contact, body-frame x \[m\] (negative: behind the axle).
+    pub caster_x: f64,
+    /// Rolling-resistance coefficient of the caster (force = c · normal load).
+    pub caster_rolling_resistance: f64,
+    /// Per-wheel speed limit at the rim [m/s]; set-points are clamped to it.
+    pub max_wheel_speed: f64,
+    #[serde(default)]
+    pub provenance: BTreeMap<String, String>,
+}
+
+/// One DC gearmotor (both wheels use the same model).
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Motor {
+    /// Battery voltage, the limit of the commanded voltage \[V\].
+    pub battery_voltage: f64,
+    /// Winding resistance \[Ω\].
+    pub resistance: f64,
+    /// Torque constant k_t [N m/A]; the back-EMF constant k_e [V s/rad] equals it in SI.
+    pub torque_constant: f64,
+    /// Gear ratio N (motor turns per wheel turn).
+    pub gear_ratio: f64,
+    /// Gearbox efficiency η in (0, 1].
+    pub gear_efficiency: f64,
+    /// Rotor inertia, motor side [kg m²]; reflected to the wheel as N² J.
+    pub rotor_inertia: f64,
+    /// Optional winding current limit \[A\].
+    #[serde(default)]
+    pub current_limit: Option<f64>,
+    /// Viscous friction at the wheel [N m s/rad].
+    #[serde(default)]
+    pub viscous_friction: f64,
+    #[serde(default)]
+    pub provenance: BTreeMap<String, String>,
+}
+
+/// The wheel-speed inner loop on the motor module.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheelSpeedLoop {
+    /// Loop rate \[Hz\].
+    #[serde(default = "default_loop_rate")]
+    pub rate_hz: f64,
+    /// Proportional gain [V per rad/s].
+    pub kp: f64,
+    /// Integral gain [V per rad].
+    pub ki: f64,
+    /// Add the back-EMF voltage of the set-point as feed-forward.
+    #[serde(default = "default_true")]
+    pub feedforward: bool,
+    /// Encoder ticks per wheel revolution; absent: an ideal encoder.
+    #[serde(default)]
+    pub encoder_ticks_per_rev: Option<u32>,
+    #[serde(default)]
+    pub provenance: BTreeMap<String, String>,
+}
+
+fn default_loop_rate() -> f64 {
+    200.0
+}
+fn default_true() -> bool {
+    true
+}
+
+/// A robot asset file.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Robot {
+    pub name: String,
+    pub geometry: Geometry,
+    pub inertia: Inertia,
+    pub wheels: Wheels,
+    pub motor: Motor,
+    pub wheel_speed_loop: WheelSpeedLoop,
+    /// The file it was read from (not part of the TOML).
+    #[serde(skip)]
+    pub source: PathBuf,
+}
+
+impl Robot {
+    /// Read and validate a robot asset.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            ConfigError::new(path, "<file>", format!("cannot read robot asset: {e}"))
+        })?;
+        Self::from_toml(path, &text)
+    }
+
+    /// Parse and validate a robot asset from text; `path` names it in errors.
+    pub fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigError> {
+        let mut robot: Robot = parse_toml(path, text)?;
+        robot.source = path.to_path_buf();
+        robot.validate()?;
+        Ok(robot)
+    }
+
+    /// The Garcia asset shipped with the crate (`assets/garcia.toml`).
+    pub fn garcia() -> Self {
+        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/garcia.toml"));
+        Self::from_toml(path, include_str!("../../assets/garcia.toml"))
+            .expect("the shipped Garcia asset is valid")
+    }
+
+    /// Check every value; the first problem is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let c = Checker::new(&self.source);
+        // The hard ranges of the registry first: no robot has a 1e308 m wheel,
+        // and the solvers are only sure to finish inside them.
+        for (key, v) in self.values() {
+            c.param(key, v)?;
+        }
+        let g = &self.geometry;
+        c.positive("geometry.wheel_radius", g.wheel_radius)?;
+        if let Some(r) = g.wheel_radius_left {
+            c.positive("geometry.wheel_radius_left", r)?;
+        }
+        if let Some(r) = g.wheel_radius_right {
+            c.positive("geometry.wheel_radius_right", r)?;
+        }
+        c.positive("geometry.wheel_separation", g.wheel_separation)?;
+        c.positive("geometry.length", g.length)?;
+        c.positive("geometry.width", g.width)?;
+        c.positive("geometry.height", g.height)?;
+        c.finite("geometry.axle_to_nose", g.axle_to_nose)?;
+        if !(0.0..g.length).contains(&g.axle_to_nose) {
+            return Err(c.err(
+                "geometry.axle_to_nose",
+                format!(
+                    "must lie in [0, length = {}), got {}",
+                    g.length, g.axle_to_nose
+                ),
+            ));
+        }
+        if g.wheel_separation > g.width {
+            return Err(c.err(
+                "geometry.wheel_separation",
+                format!(
+                    "{} is wider than the footprint width {}",
+                    g.wheel_separation, g.width
+                ),
+            ));
+        }
+        let m = &self.inertia;
+        c.positive("inertia.mass", m.mass)?;
+        c.positive("inertia.yaw_inertia", m.yaw_inertia)?;
+        c.finite("inertia.com_x", m.com_x)?;
+        c.finite("inertia.com_y", m.com_y)?;
+        c.non_negative("inertia.com_z", m.com_z)?;
+        let w = &self.wheels;
+        c.positive("wheels.wheel_inertia", w.wheel_inertia)?;
+        c.finite("wheels.caster_x", w.caster_x)?;
+        if w.caster_x.abs() < 1e-3 {
+            return Err(c.err(
+                "wheels.caster_x",
+                "the caster must sit off the axle, or the weight split is undefined",
+            ));
+        }
+        c.non_negative(
+            "wheels.caster_rolling_resistance",
+            w.caster_rolling_resistance,
+        )?;
+        c.positive("wheels.max_wheel_speed", w.max_wheel_speed)?;
+        // Statics of the tripod (wheels at x = 0, y = ±B/2, caster at x_c):
+        // the caster carries m g x/x_c and the wheels (m g − N_c)/2 ± m g y/B;
+        // a negative one means the robot tips over at rest.
+        let caster_share = m.com_x / w.caster_x;
+        let half = (1.0 - caster_share) / 2.0;
+        let side = m.com_y / g.wheel_separation;
+        if caster_share < 0.0 || half - side.abs() < 0.0 {
+            let key = if caster_share < 0.0 || half < 0.0 {
+                "inertia.com_x"
+            } else {
+                "inertia.com_y"
+            };
+            return Err(c.err(
+                key,
+                format!(
+                    "the centre of mass ({}, {}) lies outside the support triangle of the wheels \
+                     (0, ±{}) and the caster ({}, 0): the robot would tip over at rest",
+                    crate::error::fmt_value(m.com_x),
+                    crate::error::fmt_value(m.com_y),
+                    g.wheel_separation / 2.0,
+                    w.caster_x
+                ),
+            ));
+        }
+        let mo = &self.motor;
+        c.positive("motor.battery_voltage", mo.battery_voltage)?;
+        c.positive("motor.resistance", mo.resistance)?;
+        c.positive("motor.torque_constant", mo.torque_constant)?;
+        c.positive("motor.gear_ratio", mo.gear_ratio)?;
+        c.finite("motor.gear_efficiency", mo.gear_efficiency)?;
+        if !(mo.gear_efficiency > 0.0 && mo.gear_efficiency <= 1.0) {
+            return Err(c.err(
+                "motor.gear_efficiency",
+                format!("must be in (0, 1], got {}", mo.gear_efficiency),
+            ));
+        }
+        c.non_negative("motor.rotor_inertia", mo.rotor_inertia)?;
+        c.non_negative("motor.viscous_friction", mo.viscous_friction)?;
+        if let Some(i) = mo.current_limit {
+            c.positive("motor.current_limit", i)?;
+        }
+        let l = &self.wheel_speed_loop;
+        c.positive("wheel_speed_loop.rate_hz", l.rate_hz)?;
+        c.non_negative("wheel_speed_loop.kp", l.kp)?;
+        c.non_negative("wheel_speed_loop.ki", l.ki)?;
+        if l.kp == 0.0 && l.ki == 0.0 && !l.feedforward {
+            return Err(c.err("wheel_speed_loop", "kp, ki and feedforward are all off"));
+        }
+        if l.encoder_ticks_per_rev == Some(0) {
+            return Err(c.err("wheel_speed_loop.encoder_ticks_per_rev", "must be > 0"));
+        }
+        self.validate_provenance(&c)
+    }
+
+    /// Every numeric parameter under its registry key (`crate::model::registry`);
+    /// optional ones only when given.
+    pub fn values(&self) -> Vec<(&'static str, f64)> {
+        let (g, m, w, mo, l) = (
+            &self.geometry,
+            &self.inertia,
+            &self.wheels,
+            &self.motor,
+            &self.wheel_speed_loop,
+        );
+        let mut out = vec![
+            ("geometry.wheel_radius", g.wheel_radius),
+            ("geometry.wheel_separation", g.wheel_separation),
+            ("geometry.length", g.length),
+            ("geometry.width", g.width),
+            ("geometry.axle_to_nose", g.axle_to_nose),
+            ("geometry.height", g.height),
+            ("inertia.mass", m.mass),
+            ("inertia.yaw_inertia", m.yaw_inertia),
+            ("inertia.com_x", m.com_x),
+            ("inertia.com_y", m.com_y),
+            ("inertia.com_z", m.com_z),
+            ("wheels.wheel_inertia", w.wheel_inertia),
+            ("wheels.caster_x", w.caster_x),
+            (
+                "wheels.caster_rolling_resistance",
+                w.caster_rolling_resistance,
+            ),
+            ("wheels.max_wheel_speed", w.max_wheel_speed),
+            ("motor.battery_voltage", mo.battery_voltage),
+            ("motor.resistance", mo.resistance),
+            ("motor.torque_constant", mo.torque_constant),
+            ("motor.gear_ratio", mo.gear_ratio),
+            ("motor.gear_efficiency", mo.gear_efficiency),
+            ("motor.rotor_inertia", mo.rotor_inertia),
+            ("motor.viscous_friction", mo.viscous_friction),
+            ("wheel_speed_loop.rate_hz", l.rate_hz),
+            ("wheel_speed_loop.kp", l.kp),
+            ("wheel_speed_loop.ki", l.ki),
+        ];
+        let optional = [
+            ("geometry.wheel_radius_left", g.wheel_radius_left),
+            ("geometry.wheel_radius_right", g.wheel_radius_right),
+            ("motor.current_limit", mo.current_limit),
+            (
+                "wheel_speed_loop.encoder_ticks_per_rev",
+                l.encoder_ticks_per_rev.map(f64::from),
+            ),
+        ];
+        out.extend(optional.into_iter().filter_map(|(k, v)| v.map(|v| (k, v))));
+        out
+    }
+
+    fn validate_provenance(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
+        let sections: [(&str, &BTreeMap<String, String>, &[&str]); 5] = [
+            (
+                "geometry",
+                &self.geometry.provenance,
+                &[
+                    "wheel_radius",
+                    "wheel_radius_left",
+                    "wheel_radius_right",
+                    "wheel_separation",
+                    "length",
+                    "width",
+                    "axle_to_nose",
+                    "height",
+                ],
+            ),
+            (
+                "inertia",
+                &self.inertia.provenance,
+                &["mass", "yaw_inertia", "com_x", "com_y", "com_z"],
+            ),
+            (
+                "wheels",
+                &self.wheels.provenance,
+                &[
+                    "wheel_inertia",
+                    "caster_x",
+                    "caster_rolling_resistance",
+                    "max_wheel_speed",
+                ],
+            ),
+            (
+                "motor",
+                &self.motor.provenance,
+                &[
+                    "battery_voltage",
+                    "resistance",
+                    "torque_constant",
+                    "gear_ratio",
+                    "gear_efficiency",
+                    "rotor_inertia",
+                    "current_limit",
+                    "viscous_friction",
+                ],
+            ),
+            (
+                "wheel_speed_loop",
+                &self.wheel_speed_loop.provenance,
+                &[
+                    "rate_hz",
+                    "kp",
+                    "ki",
+                    "feedforward",
+                    "encoder_ticks_per_rev",
+                ],
+            ),
+        ];
+        for (section, prov, fields) in sections {
+            for (k, v) in prov {
+                let key = format!("{section}.provenance.{k}");
+                if !fields.contains(&k.as_str()) {
+                    return Err(c.err(&key, format!("`{k}` is not a parameter of [{section}]")));
+                }
+                let ok = v == "measured"
+                    || v.starts_with("sourced:")
+                    || v.starts_with("estimated:")
+                    || v.starts_with("calibrated:");
+                if !ok {
+                    return Err(c.err(
+                        &key,
+                        "must be \"measured\", \"sourced: …\", \"estimated: …\" or \"calibrated: …\"",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Values that are valid but implausible for a small robot, each naming
+    /// its key (the plausible ranges of `crate::model::registry`).
+    pub fn warnings(&self) -> Vec<ConfigWarning> {
+        let c = Checker::new(&self.source);
+        let mut w = Vec::new();
+        for (key, v) in self.values() {
+            c.plausible(&mut w, key, v);
+        }
+        w
+    }
+
+    /// Wheel spin inertia seen at the wheel: wheel plus rotor through the gears (N² J_m).
+    pub fn wheel_spin_inertia(&self) -> f64 {
+        self.wheels.wheel_inertia + self.motor.gear_ratio.powi(2) * self.motor.rotor_inertia
+    }
+
+    /// `[left, right]` wheel radii \[m\] (see [`Geometry::wheel_radii`]).
+    pub fn wheel_radii(&self) -> [f64; 2] {
+        self.geometry.wheel_radii()
+    }
+
+    /// Angular speed limit of a wheel of radius `wheel_radius` [rad/s].
+    pub fn max_wheel_angular_speed(&self) -> f64 {
+        self.wheels.max_wheel_speed / self.geometry.wheel_radius
+    }
+
+    /// `[left, right]` angular speed limits [rad/s]: the rim limit over each wheel's radius.
+    pub fn max_wheel_angular_speeds(&self) -> [f64; 2] {
+        self.wheel_radii().map(|r| self.wheels.max_wheel_speed / r)
+    }
+
+    /// No-load wheel speed at full battery voltage [rad/s]: V = k_e N ω (+ viscous losses).
+    pub fn no_load_wheel_speed(&self) -> f64 {
+        let m = &self.motor;
+        let k = m.torque_constant * m.gear_ratio;
+        // Steady state: η k (V − k ω)/R = b ω  →  ω = η k V / (η k² + b R).
+        m.gear_efficiency * k * m.battery_voltage
+            / (m.gear_efficiency * k * k + m.viscous_friction * m.resistance)
+    }
+}

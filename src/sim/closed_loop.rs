@@ -1,0 +1,582 @@
+//! Closing the loop: the controller on a plant, for the length of a scenario.
+//!
+//! Two schedulers:
+//! - [`run_continuous`]: the controller inside the unicycle's right-hand side,
+//!   fixed-step RK4 over the plant and the controller states together; the
+//!   ground truth of the paper's theory.
+//! - [`run_sampled`]: any [`Plant`] stepped on the physics clock; the pose
+//!   sensor and the controller fire on their own rates (integer-count
+//!   scheduling), the controller sees only the measured pose and its command
+//!   is held between updates. The loop itself is [`run_driven`], whose
+//!   [`CommandSource`] is the controller here and an open-loop schedule in
+//!   `crate::sim::open_loop`.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::model::clock::{Clock, Ticker};
+use crate::model::geometry::Pose;
+use crate::sim::controller::{
+    self, Command, ControlError, ControlInput, Controller, ControllerState, LawOutput, LawRunner,
+    LawWarning,
+};
+use crate::sim::plant::kinematic::{Unicycle, unicycle_rhs};
+use crate::sim::plant::{DynamicSummary, Plant, PlantCommand};
+use crate::sim::scenario::{ControlRate, Scenario};
+use crate::sim::sensor::PoseSensor;
+use crate::sim::trace::{ControlSignals, Event, EventKind, Sample};
+
+/// Which plant a run closes the loop on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Model {
+    /// The ideal unicycle of eq. 3.
+    Kinematic,
+    /// The rapier physics twin.
+    Dynamic,
+}
+
+impl Model {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Model::Kinematic => "kinematic",
+            Model::Dynamic => "dynamic",
+        }
+    }
+}
+
+/// Receives the rows and events of a run as they happen.
+pub trait Observer {
+    fn sample(&mut self, s: &Sample);
+    fn event(&mut self, e: &Event);
+    /// About `rows` samples are coming.
+    fn reserve(&mut self, _rows: usize) {}
+}
+
+/// Keeps everything in memory.
+#[derive(Debug, Default, Clone)]
+pub struct Trace {
+    pub samples: Vec<Sample>,
+    pub events: Vec<Event>,
+}
+
+impl Observer for Trace {
+    fn sample(&mut self, s: &Sample) {
+        self.samples.push(*s);
+    }
+    fn event(&mut self, e: &Event) {
+        self.events.push(e.clone());
+    }
+    fn reserve(&mut self, rows: usize) {
+        self.samples.reserve(rows);
+    }
+}
+
+/// Forwards to two observers.
+pub struct Tee<'a>(pub &'a mut dyn Observer, pub &'a mut dyn Observer);
+
+impl Observer for Tee<'_> {
+    fn sample(&mut self, s: &Sample) {
+        self.0.sample(s);
+        self.1.sample(s);
+    }
+    fn event(&mut self, e: &Event) {
+        self.0.event(e);
+        self.1.event(e);
+    }
+    fn reserve(&mut self, rows: usize) {
+        self.0.reserve(rows);
+        self.1.reserve(rows);
+    }
+}
+
+/// Why a run stopped before its end.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("non-finite {what} at t = {t:.3} s: the run was stopped")]
+    NonFinite { t: f64, what: String },
+    #[error("interrupted at t = {t:.3} s")]
+    Interrupted { t: f64 },
+    /// A [`Controller`] gave up: its own words.
+    #[error("the controller failed at t = {t:.3} s: {message}")]
+    Controller { t: f64, message: String },
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// Knobs that are not part of a scenario.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct RunOptions<'a> {
+    /// Checked every step; set it (e.g. from a Ctrl-C handler) to stop the run.
+    pub stop: Option<&'a AtomicBool>,
+    /// Test hook: from this time on the measured pose is NaN.
+    pub fault_at: Option<f64>,
+    /// Override of the scenario's seed.
+    pub seed: Option<u64>,
+}
+
+impl RunOptions<'_> {
+    fn stopped(&self) -> bool {
+        self.stop.is_some_and(|s| s.load(Ordering::Relaxed))
+    }
+}
+
+/// What a completed run leaves besides its rows.
+#[derive(Debug, Clone, Default)]
+pub struct RunEnd {
+    pub dynamic: Option<DynamicSummary>,
+}
+
+/// Run `scenario` on `model`, feeding `obs`.
+pub fn run(
+    scenario: &Scenario,
+    model: Model,
+    opts: RunOptions<'_>,
+    obs: &mut dyn Observer,
+) -> Result<RunEnd, SimError> {
+    if let Some(schedule) = &scenario.commands {
+        let (mut plant, name) = sampled_plant(scenario, model)?;
+        return crate::sim::open_loop::run_scenario(
+            scenario,
+            schedule,
+            plant.as_mut(),
+            name,
+            opts,
+            obs,
+        );
+    }
+    let hz = match (model, scenario.control_rate) {
+        (Model::Kinematic, ControlRate::Continuous) => {
+            return run_continuous(scenario, scenario.clock(), opts, obs);
+        }
+        (Model::Dynamic, ControlRate::Continuous) => {
+            return Err(SimError::Setup(
+                "continuous control runs only on the kinematic plant; give the twin a rate in Hz"
+                    .into(),
+            ));
+        }
+        (_, ControlRate::Hz(hz)) => hz,
+    };
+    let (mut plant, name) = sampled_plant(scenario, model)?;
+    run_sampled(scenario, plant.as_mut(), name, hz, opts, obs)
+}
+
+/// The plant `model` names, built for the sampled loop at the scenario's
+/// start, and the name the start event gives it.
+fn sampled_plant(
+    scenario: &Scenario,
+    model: Model,
+) -> Result<(Box<dyn Plant>, &'static str), SimError> {
+    Ok(match model {
+        Model::Kinematic => (
+            Box::new(Unicycle::new(scenario.initial_pose, scenario.clock().dt())),
+            "kinematic (sampled)",
+        ),
+        Model::Dynamic => (
+            Box::new(
+                crate::sim::plant::twin::Twin::new(
+                    &scenario.robot,
+                    &scenario.env,
+                    scenario.initial_pose,
+                )
+                .and_then(|t| t.with_odometry_geometry(&scenario.nominal_geometry))
+                .map_err(|e| SimError::Setup(format!("{e:#}")))?,
+            ),
+            "dynamic",
+        ),
+    })
+}
+
+fn check_finite(t: f64, out: &LawOutput, st: ControllerState) -> Result<(), SimError> {
+    match controller::non_finite(out, st) {
+        Some(what) => Err(SimError::NonFinite {
+            t,
+            what: format!("controller output {what}"),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The first event of a run; `note` goes before the plant's name (e.g. `open loop ([commands]) `).
+fn start_event(obs: &mut dyn Observer, scenario: &Scenario, note: &str, plant: &str) {
+    obs.event(&Event {
+        t_ns: 0,
+        kind: EventKind::Start,
+        message: format!(
+            "start: scenario {} {note}on the {plant} plant, {} s",
+            scenario.name, scenario.duration
+        ),
+    });
+}
+
+/// The continuous kinematic loop: RK4 over (x, y, ψ) and the law's states
+/// (θ, ω_s), one row per step.
+pub fn run_continuous(
+    scenario: &Scenario,
+    clock: Clock,
+    opts: RunOptions<'_>,
+    obs: &mut dyn Observer,
+) -> Result<RunEnd, SimError> {
+    let path = scenario.path.as_ref();
+    let law = scenario.law();
+    let dt = clock.dt();
+    let eval = |t: f64, y: &[f64; 5]| {
+        let (v_d, v_d_dot) = scenario.speed.at(t);
+        law.evaluate(
+            path,
+            ControllerState {
+                theta: y[3],
+                omega_s: y[4],
+            },
+            Pose::new(y[0], y[1], y[2]),
+            v_d,
+            v_d_dot,
+        )
+    };
+    let rhs = |t: f64, y: &[f64; 5]| {
+        let o = eval(t, y);
+        let [dx, dy, dpsi] = unicycle_rhs(y[2], o.v, o.omega);
+        [dx, dy, dpsi, o.theta_dot, o.omega_s_dot]
+    };
+    let p0 = scenario.initial_pose;
+    let st0 = law.initial_state(path, p0, scenario.initial_state);
+    let mut y = [p0.x, p0.y, p0.psi, st0.theta, st0.omega_s];
+    let n = clock.steps_in(scenario.duration);
+    obs.reserve(n as usize + 1);
+    start_event(obs, scenario, "", "kinematic (continuous)");
+    let mut warned = false;
+    for k in 0..=n {
+        let t_ns = clock.t_ns(k);
+        let t = t_ns as f64 * 1e-9;
+        let out = eval(t, &y);
+        // The closest-point laws move θ to the point found (a no-op for the others).
+        y[3] = out.theta;
+        let st = ControllerState {
+            theta: y[3],
+            omega_s: y[4],
+        };
+        check_finite(t, &out, st)?;
+        warn_on_onset(obs, t_ns, out.warning, &mut warned);
+        let pose = Pose::new(y[0], y[1], crate::model::geometry::wrap_angle(y[2]));
+        let (s, c) = y[2].sin_cos();
+        obs.sample(&Sample {
+            step: k,
+            t_ns,
+            pose,
+            velocity: [out.v * c, out.v * s],
+            measured: pose,
+            odometry: None,
+            control: controller::signals(&out),
+            wheels: None,
+        });
+        if k == n {
+            break;
+        }
+        if opts.stopped() {
+            return Err(SimError::Interrupted { t });
+        }
+        let add = |a: &[f64; 5], b: &[f64; 5], h: f64| {
+            std::array::from_fn::<f64, 5, _>(|i| a[i] + h * b[i])
+        };
+        // k1 is the row's own evaluation of the law.
+        let [dx, dy, dpsi] = unicycle_rhs(y[2], out.v, out.omega);
+        let k1 = [dx, dy, dpsi, out.theta_dot, out.omega_s_dot];
+        let k2 = rhs(t + dt / 2.0, &add(&y, &k1, dt / 2.0));
+        let k3 = rhs(t + dt / 2.0, &add(&y, &k2, dt / 2.0));
+        let k4 = rhs(t + dt, &add(&y, &k3, dt));
+        y = std::array::from_fn(|i| y[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+    }
+    Ok(RunEnd::default())
+}
+
+/// A warning event when a law leaves its domain (once per episode).
+fn warn_on_onset(obs: &mut dyn Observer, t_ns: i64, w: Option<LawWarning>, warned: &mut bool) {
+    if let Some(w) = w
+        && !*warned
+    {
+        obs.event(&Event {
+            t_ns,
+            kind: EventKind::Warning,
+            message: w.to_string(),
+        });
+    }
+    *warned = w.is_some();
+}
+
+/// What sends the plant its commands in the sampled loop: the closed-loop
+/// [`Controller`], or an open-loop schedule (`crate::sim::open_loop`).
+pub trait CommandSource {
+    /// At an update at time `t` \[s\]: the command from the measured pose (its
+    /// non-finite values are caught before), with the signals to record
+    /// (`truth`, the plant's true pose, only for the record).
+    fn update(&mut self, t: f64, measured: Pose, truth: Pose) -> Result<Update, SimError>;
+    /// One physics step of `dt` between updates, the command held.
+    fn hold(&mut self, _dt: f64) {}
+    /// Words the start event puts before the plant's name.
+    fn start_note(&self) -> &'static str {
+        ""
+    }
+    /// Rows to reserve in the observer for a run of `steps` physics steps of `dt`.
+    fn rows_hint(&self, _steps: u64, _dt: f64) -> Option<usize> {
+        None
+    }
+}
+
+/// A command source's output at one update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Update {
+    pub command: PlantCommand,
+    pub control: ControlSignals,
+    /// A law outside its domain (its onset becomes a warning event).
+    pub warning: Option<LawWarning>,
+}
+
+/// The closed loop's source: a [`Controller`] (a built-in law or one of the
+/// user's), its commands turned into the plant's.
+struct ClosedLoop<'c, 'p> {
+    ctrl: &'c mut dyn Controller,
+    path: &'p dyn crate::model::reference_path::Path,
+    profile: &'p crate::model::speed_profile::SpeedProfile,
+    /// The r and B of eq. 39 (the scenario's `controller.wheel_radius`, `…_separation`).
+    wheel_radius: f64,
+    wheel_separation: f64,
+    /// θ of the closest point of the path, tracked for the signals of a
+    /// controller that records none, and how far past an open path it looks.
+    closest: f64,
+    reach: f64,
+}
+
+impl<'c, 'p> ClosedLoop<'c, 'p> {
+    fn new(scenario: &'p Scenario, ctrl: &'c mut dyn Controller) -> Self {
+        let path = scenario.path.as_ref();
+        let p0 = scenario.initial_pose;
+        let reach = (scenario.speed.max_abs() * scenario.duration).max(1.0);
+        Self {
+            ctrl,
+            path,
+            profile: &scenario.speed,
+            wheel_radius: scenario.controller_wheel_radius,
+            wheel_separation: scenario.controller_wheel_separation,
+            closest: controller::closest::global(
+                path,
+                nalgebra::Vector2::new(p0.x, p0.y),
+                scenario.initial_state.theta,
+                reach,
+            ),
+            reach,
+        }
+    }
+}
+
+impl CommandSource for ClosedLoop<'_, '_> {
+    fn update(&mut self, t: f64, measured: Pose, _truth: Pose) -> Result<Update, SimError> {
+        let (v_d, v_d_dot) = self.profile.at(t);
+        let input = ControlInput {
+            t,
+            measured,
+            path: self.path,
+            v_d,
+            v_d_dot,
+        };
+        let out = self.ctrl.update(&input).map_err(|e| match e {
+            ControlError::NonFinite { what } => SimError::NonFinite {
+                t,
+                what: format!("controller output {what}"),
+            },
+            ControlError::Failed(message) => SimError::Controller { t, message },
+        })?;
+        let (r, b) = (self.wheel_radius, self.wheel_separation);
+        let (v, omega, wheel_speeds) = match out.command {
+            Command::Twist { v, omega } => (v, omega, controller::wheel_speeds(v, omega, r, b)),
+            // The unicycle the wheels make (eq. 39 inverted).
+            Command::Wheels { left, right } => (
+                r * (left + right) / 2.0,
+                r * (right - left) / b,
+                [left, right],
+            ),
+        };
+        for (what, x) in [
+            ("v", v),
+            ("ω", omega),
+            ("left wheel speed", wheel_speeds[0]),
+            ("right wheel speed", wheel_speeds[1]),
+        ] {
+            if !x.is_finite() {
+                return Err(SimError::NonFinite {
+                    t,
+                    what: format!("controller output {what}"),
+                });
+            }
+        }
+        let control = match out.signals {
+            Some(signals) => signals,
+            None => {
+                let p = nalgebra::Vector2::new(measured.x, measured.y);
+                self.closest = controller::closest::track(self.path, p, self.closest, self.reach).0;
+                controller::signals(&LawOutput::against_reference(
+                    self.path,
+                    self.closest,
+                    measured,
+                    v,
+                    omega,
+                    0.0,
+                    f64::NAN,
+                    f64::NAN,
+                    v_d,
+                    None,
+                ))
+            }
+        };
+        Ok(Update {
+            command: crate::sim::plant::PlantCommand {
+                v,
+                omega,
+                wheel_speeds,
+            },
+            control,
+            warning: out.warning,
+        })
+    }
+
+    fn hold(&mut self, dt: f64) {
+        self.ctrl.hold(dt);
+    }
+}
+
+/// The sampled loop on any plant, closed by the scenario's controller at `control_hz`.
+pub fn run_sampled(
+    scenario: &Scenario,
+    plant: &mut dyn Plant,
+    plant_name: &str,
+    control_hz: f64,
+    opts: RunOptions<'_>,
+    obs: &mut dyn Observer,
+) -> Result<RunEnd, SimError> {
+    let path = scenario.path.as_ref();
+    let law = scenario.law();
+    let mut runner = LawRunner::new(
+        path,
+        law,
+        scenario.speed.clone(),
+        law.initial_state(path, scenario.initial_pose, scenario.initial_state),
+        scenario.controller_wheel_radius,
+        scenario.controller_wheel_separation,
+    );
+    let mut source = ClosedLoop::new(scenario, &mut runner);
+    run_driven(
+        scenario,
+        plant,
+        plant_name,
+        control_hz,
+        &mut source,
+        opts,
+        obs,
+    )
+}
+
+/// Run `scenario` on `model` closed by `controller` instead of the
+/// scenario's own law: the sampled loop at `[controller] rate_hz`, with the
+/// scenario's sensor (rate, latency, noise), path, v_d(t) and the r and B
+/// of eq. 39. A controller that records no signals is measured against the
+/// closest point of the path.
+pub fn run_controller(
+    scenario: &Scenario,
+    model: Model,
+    controller: &mut dyn Controller,
+    opts: RunOptions<'_>,
+    obs: &mut dyn Observer,
+) -> Result<RunEnd, SimError> {
+    if scenario.commands.is_some() {
+        return Err(SimError::Setup(
+            "an open-loop scenario ([commands]) has no place for a controller".into(),
+        ));
+    }
+    let ControlRate::Hz(hz) = scenario.control_rate else {
+        return Err(SimError::Setup(
+            "a controller runs in the sampled loop: give [controller] rate_hz in Hz".into(),
+        ));
+    };
+    let (mut plant, name) = sampled_plant(scenario, model)?;
+    let mut source = ClosedLoop::new(scenario, controller);
+    run_driven(scenario, plant.as_mut(), name, hz, &mut source, opts, obs)
+}
+
+/// The sampled loop: `plant` stepped on the physics clock for the scenario's
+/// duration, the pose sensor on its own rate, `source` updated at `rate_hz`
+/// on the latest measured pose and its command held in between; one
+/// [`Sample`] per update.
+pub fn run_driven(
+    scenario: &Scenario,
+    plant: &mut dyn Plant,
+    plant_name: &str,
+    rate_hz: f64,
+    source: &mut dyn CommandSource,
+    opts: RunOptions<'_>,
+    obs: &mut dyn Observer,
+) -> Result<RunEnd, SimError> {
+    let clock = scenario.clock();
+    let dt = clock.dt();
+    let ticker = Ticker::new(clock, rate_hz).map_err(SimError::Setup)?;
+    let seed = opts.seed.unwrap_or(scenario.seed);
+    let mut sensor = PoseSensor::new(&scenario.sensor, clock, seed).map_err(SimError::Setup)?;
+    let mut measured = scenario.initial_pose;
+    let mut warned = false;
+    let mut row = 0u64;
+    let n = clock.steps_in(scenario.duration);
+    if let Some(rows) = source.rows_hint(n, dt) {
+        obs.reserve(rows);
+    }
+    start_event(obs, scenario, source.start_note(), plant_name);
+    for k in 0..=n {
+        let t_ns = clock.t_ns(k);
+        let t = t_ns as f64 * 1e-9;
+        let truth = plant.pose();
+        if !truth.is_finite() {
+            return Err(SimError::NonFinite {
+                t,
+                what: "plant pose".into(),
+            });
+        }
+        if let Some(m) = sensor.on_step(k, truth) {
+            measured = m;
+            if opts.fault_at.is_some_and(|f| t >= f) {
+                measured.x = f64::NAN;
+            }
+        }
+        if ticker.fires(k) {
+            if !measured.is_finite() {
+                return Err(SimError::NonFinite {
+                    t,
+                    what: "measured pose".into(),
+                });
+            }
+            let u = source.update(t, measured, truth)?;
+            warn_on_onset(obs, t_ns, u.warning, &mut warned);
+            plant.set_command(&u.command);
+            obs.sample(&Sample {
+                step: row,
+                t_ns,
+                pose: truth,
+                velocity: plant.velocity(),
+                measured,
+                odometry: plant.odometry(),
+                control: u.control,
+                wheels: plant.wheels(),
+            });
+            row += 1;
+        }
+        for e in plant.drain_events() {
+            obs.event(&e);
+        }
+        if k == n {
+            break;
+        }
+        if opts.stopped() {
+            return Err(SimError::Interrupted { t });
+        }
+        source.hold(dt);
+        plant.step();
+    }
+    Ok(RunEnd {
+        dynamic: plant.dynamic_summary(),
+    })
+}

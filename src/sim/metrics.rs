@@ -1,0 +1,312 @@
+//! Run metrics: settling, distance to the path, path speed, effort.
+
+use nalgebra::Vector2;
+use parry2d_f64::math::Vector as PVec;
+use parry2d_f64::query::PointQueryWithLocation;
+use parry2d_f64::shape::Polyline;
+
+use crate::model::reference_path::{Domain, Path};
+use crate::model::speed_profile::SpeedProfile;
+use crate::sim::plant::DynamicSummary;
+use crate::sim::trace::Sample;
+
+/// Default settling tolerance on |Y_r(θ) − P| \[m\].
+pub const DEFAULT_SETTLE_TOL: f64 = 0.02;
+
+/// The summary of one run (the `--json` object of `run`).
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct Summary {
+    pub model: String,
+    pub duration_s: f64,
+    /// Earliest time after which |Y_r(θ) − P| ≤ tolerance to the end; `None` if never.
+    pub settling_time_s: Option<f64>,
+    pub settle_tol_m: f64,
+    /// |Y_r(θ) − P| at the end.
+    pub final_reference_error_m: f64,
+    /// Distance from P to the closest point of the path, after settling.
+    pub rms_cross_track_m: Option<f64>,
+    pub max_cross_track_m: Option<f64>,
+    /// 95th percentile of that distance after settling.
+    pub p95_cross_track_m: Option<f64>,
+    /// Speed of P after settling, and the RMS of its difference from |v_d|.
+    pub mean_path_speed_m_s: Option<f64>,
+    pub speed_error_rms_m_s: Option<f64>,
+    pub theta_final: f64,
+    pub omega_s_final: f64,
+    pub x_e_final: f64,
+    pub y_e_final: f64,
+    pub psi_e_final: f64,
+    pub max_abs_v_m_s: f64,
+    pub max_abs_omega_rad_s: f64,
+    /// Number of rows (controller updates, or integration steps).
+    pub samples: usize,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub dynamic: Option<DynamicSummary>,
+}
+
+/// Closest points on a path: a dense parry polyline, refined by Newton on θ.
+pub struct PathProjector<'a> {
+    path: &'a dyn Path,
+    polyline: Polyline,
+    thetas: Vec<f64>,
+}
+
+impl<'a> PathProjector<'a> {
+    /// Covers one period of a closed path, or `[lo, hi]` of an open one.
+    pub fn new(path: &'a dyn Path, lo: f64, hi: f64) -> Self {
+        let (lo, hi) = match path.domain() {
+            Domain::Periodic { period } => (0.0, period),
+            Domain::Open { .. } => (lo, hi),
+        };
+        let (thetas, vertices) = crate::model::reference_path::sample(path, lo, hi, 4096)
+            .into_iter()
+            .map(|(t, p)| (t, PVec::new(p.x, p.y)))
+            .unzip();
+        Self {
+            path,
+            polyline: Polyline::new(vertices, None),
+            thetas,
+        }
+    }
+
+    /// (θ*, distance) of the point of the path closest to `p`.
+    pub fn project(&self, p: Vector2<f64>) -> (f64, f64) {
+        let (_, (seg, loc)) = self
+            .polyline
+            .project_local_point_and_get_location(PVec::new(p.x, p.y), false);
+        let [u, v] = loc.barycentric_coordinates();
+        let i = seg as usize;
+        let mut th = self.thetas[i] * u + self.thetas[i + 1] * v;
+        // Newton on f(θ) = ½|Y(θ) − p|²: f' = (Y − p)·Y', f'' = |Y'|² + (Y − p)·Y''.
+        let h = self.thetas[1] - self.thetas[0];
+        for _ in 0..4 {
+            let (g, hess) = self.path.eval(th).distance_derivatives(p);
+            if hess <= 0.0 {
+                break;
+            }
+            let step = (g / hess).clamp(-h, h);
+            th -= step;
+            if step.abs() < 1e-13 {
+                break;
+            }
+        }
+        // Steps are clamped to one polyline segment, so θ stays near the polyline's answer.
+        (th, (self.path.eval(th).p - p).norm())
+    }
+}
+
+/// |Y_r(θ) − P| of a row.
+pub fn reference_error(s: &Sample) -> f64 {
+    let r = s.control.reference;
+    (r.x - s.pose.x).hypot(r.y - s.pose.y)
+}
+
+/// Earliest time after which every row has `err ≤ tol`.
+pub fn settling_time(samples: &[Sample], tol: f64) -> Option<f64> {
+    let last_bad = samples.iter().rposition(|s| reference_error(s) > tol);
+    match last_bad {
+        None => samples.first().map(|s| s.t()),
+        Some(i) if i + 1 < samples.len() => Some(samples[i + 1].t()),
+        Some(_) => None,
+    }
+}
+
+/// Percentile by nearest rank (`q` in [0, 1]) of unsorted values.
+pub fn percentile(values: &[f64], q: f64) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let idx = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+    Some(v[idx])
+}
+
+/// Cross-track distances of the rows after `t0`.
+pub fn cross_track(path: &dyn Path, samples: &[Sample], t0: f64) -> Vec<f64> {
+    let after: Vec<&Sample> = samples.iter().filter(|s| s.t() >= t0).collect();
+    if after.is_empty() {
+        return Vec::new();
+    }
+    let (mut lo, mut hi) = after
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+            (a.min(s.control.theta), b.max(s.control.theta))
+        });
+    let margin = (0.5 * (hi - lo)).max(1.0);
+    lo -= margin;
+    hi += margin;
+    let proj = PathProjector::new(path, lo, hi);
+    after
+        .iter()
+        .map(|s| proj.project(s.pose.position()).1)
+        .collect()
+}
+
+/// Summarise a run.
+pub fn summarize(
+    model: &str,
+    path: &dyn Path,
+    speed: &SpeedProfile,
+    samples: &[Sample],
+    settle_tol: f64,
+    dynamic: Option<DynamicSummary>,
+) -> Summary {
+    let Some(last) = samples.last() else {
+        return Summary {
+            model: model.into(),
+            settle_tol_m: settle_tol,
+            dynamic,
+            ..Default::default()
+        };
+    };
+    let settling = settling_time(samples, settle_tol);
+    let (mut rms_ct, mut max_ct, mut p95_ct, mut mean_v, mut v_err) =
+        (None, None, None, None, None);
+    if let Some(t0) = settling {
+        let ct = cross_track(path, samples, t0);
+        if !ct.is_empty() {
+            rms_ct = Some(rms(&ct));
+            max_ct = ct.iter().copied().reduce(f64::max);
+            p95_ct = percentile(&ct, 0.95);
+        }
+        let after: Vec<&Sample> = samples.iter().filter(|s| s.t() >= t0).collect();
+        if !after.is_empty() {
+            mean_v = Some(after.iter().map(|s| s.speed()).sum::<f64>() / after.len() as f64);
+            let errs: Vec<f64> = after
+                .iter()
+                .map(|s| s.speed() - speed.at(s.t()).0.abs())
+                .collect();
+            v_err = Some(rms(&errs));
+        }
+    }
+    Summary {
+        model: model.into(),
+        duration_s: last.t(),
+        settling_time_s: settling,
+        settle_tol_m: settle_tol,
+        final_reference_error_m: reference_error(last),
+        rms_cross_track_m: rms_ct,
+        max_cross_track_m: max_ct,
+        p95_cross_track_m: p95_ct,
+        mean_path_speed_m_s: mean_v,
+        speed_error_rms_m_s: v_err,
+        theta_final: last.control.theta,
+        omega_s_final: last.control.omega_s,
+        x_e_final: last.control.x_e,
+        y_e_final: last.control.y_e,
+        psi_e_final: last.control.psi_e,
+        max_abs_v_m_s: samples
+            .iter()
+            .map(|s| s.control.v.abs())
+            .fold(0.0, f64::max),
+        max_abs_omega_rad_s: samples
+            .iter()
+            .map(|s| s.control.omega.abs())
+            .fold(0.0, f64::max),
+        samples: samples.len(),
+        dynamic,
+    }
+}
+
+pub fn rms(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+impl Summary {
+    /// A short human summary.
+    pub fn human(&self) -> String {
+        let opt = |v: Option<f64>, unit: &str, prec: usize| match v {
+            Some(v) => format!("{v:.prec$} {unit}"),
+            None => "never".to_string(),
+        };
+        let mut s = format!(
+            "model {}: {:.1} s, {} rows\n  settled ({} m) at {}\n  final |Y_r(θ) − P| = {:.2e} m\n  cross-track after settling: rms {}, max {}\n  path speed after settling: mean {}, rms error {}\n  θ_final = {:.4} rad, ω_s_final = {:.2e}\n  max |v| = {:.3} m/s, max |ω| = {:.3} rad/s",
+            self.model,
+            self.duration_s,
+            self.samples,
+            self.settle_tol_m,
+            opt(self.settling_time_s, "s", 3),
+            self.final_reference_error_m,
+            opt(self.rms_cross_track_m, "m", 5),
+            opt(self.max_cross_track_m, "m", 5),
+            opt(self.mean_path_speed_m_s, "m/s", 4),
+            opt(self.speed_error_rms_m_s, "m/s", 5),
+            self.theta_final,
+            self.omega_s_final,
+            self.max_abs_v_m_s,
+            self.max_abs_omega_rad_s,
+        );
+        if let Some(d) = &self.dynamic {
+            s += &format!(
+                "\n  max lateral slip {:.2e} m/s, slipping {:.2} % of steps, motors saturated {:.2} % of updates, {} collision(s)",
+                d.max_lateral_slip_m_s,
+                100.0 * d.slip_time_fraction,
+                100.0 * d.wheel_saturation_fraction,
+                d.collisions.len()
+            );
+            s += &format!(
+                "\n  energy: battery {:.3} J, motor work {:.3} J = friction {:.3} + caster {:.3} + viscous {:.3} + ΔKE {:.3} J (residual {:.1e} J); least wheel load {:.2} N",
+                d.energy_j,
+                d.motor_work_j,
+                d.friction_loss_j,
+                d.caster_loss_j,
+                d.viscous_loss_j,
+                d.kinetic_energy_change_j,
+                d.energy_residual_j,
+                d.min_wheel_load_n
+            );
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::reference_path::PathSpec;
+
+    #[test]
+    fn projector_finds_the_true_closest_point_of_a_circle() {
+        let path = PathSpec::Circle {
+            radius: 1.0,
+            center: [0.0, 0.0],
+        }
+        .build()
+        .unwrap();
+        let proj = PathProjector::new(path.as_ref(), 0.0, 0.0);
+        for (x, y) in [(1.3, 0.2), (-0.4, 0.5), (0.01, -2.0)] {
+            let p = Vector2::new(x, y);
+            let (th, d) = proj.project(p);
+            assert!((d - (p.norm() - 1.0).abs()).abs() < 1e-12, "d = {d}");
+            let q = path.eval(th).p;
+            assert!((q - p.normalize()).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn settling_is_the_start_of_the_last_good_stretch() {
+        let mk = |t: f64, e: f64| {
+            let mut s = Sample {
+                t_ns: (t * 1e9) as i64,
+                ..Default::default()
+            };
+            s.control.reference.x = e;
+            s
+        };
+        let rows = [
+            mk(0.0, 1.0),
+            mk(1.0, 0.01),
+            mk(2.0, 0.5),
+            mk(3.0, 0.01),
+            mk(4.0, 0.0),
+        ];
+        assert_eq!(settling_time(&rows, 0.02), Some(3.0));
+        let rows = [mk(0.0, 0.01), mk(1.0, 0.5)];
+        assert_eq!(settling_time(&rows, 0.02), None);
+        assert_eq!(percentile(&[3.0, 1.0, 2.0, 4.0], 0.5), Some(2.0));
+    }
+}

@@ -1,0 +1,395 @@
+//! Open-loop driving: a plant moved by a schedule of commands instead of the
+//! controller. Two users:
+//!
+//! - a scenario's `[commands]` table ([`CommandSchedule`]): excitation runs for
+//!   calibration, run like any scenario ([`run_scenario`]), recorded and logged;
+//! - replay and calibration ([`simulate`]): a plant started at a pose and driven
+//!   by a log's commands at their timestamps, held in between, sampled at the
+//!   log's pose times.
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::{Checker, ConfigError};
+use crate::io::run_log::{CommandConversion, Timed};
+use crate::model::clock::{Clock, Ticker};
+use crate::model::geometry::{Pose, wrap_angle};
+use crate::sim::plant::{Plant, PlantCommand};
+use crate::sim::scenario::Scenario;
+use crate::sim::trace::ControlSignals;
+use crate::sim::{CommandSource, Observer, RunEnd, RunOptions, SimError, Update, run_driven};
+
+/// `[commands]` in a scenario: an open-loop schedule, piecewise linear in time.
+///
+/// Exactly one of `wheels` (`[t, left, right]`, rad/s) or `twist`
+/// (`[t, v, ω]`, m/s and rad/s). Before the first point its value holds, after
+/// the last point the last value; two points at the same time make a step.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandSchedule {
+    /// How often the command is sent to the plant \[Hz\] (the log's row rate).
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// Wheel-speed set-points `[t, left, right]` [s, rad/s, rad/s].
+    pub wheels: Option<Vec<[f64; 3]>>,
+    /// Unicycle commands `[t, v, ω]` [s, m/s, rad/s], turned into set-points with the
+    /// asset's nominal r and B (eq. 39), as a robot's driver does.
+    pub twist: Option<Vec<[f64; 3]>>,
+}
+
+fn default_rate() -> f64 {
+    100.0
+}
+
+impl CommandSchedule {
+    /// The points and which kind they are.
+    fn points(&self) -> (&[[f64; 3]], bool) {
+        match (&self.wheels, &self.twist) {
+            (Some(w), _) => (w, true),
+            (None, Some(t)) => (t, false),
+            (None, None) => (&[], true),
+        }
+    }
+
+    /// Check the table; errors name `commands.…` keys of `c`'s file.
+    pub fn validate(&self, c: &Checker<'_>, clock: Clock) -> Result<(), ConfigError> {
+        Ticker::new(clock, self.rate_hz).map_err(|r| c.err("commands.rate_hz", r))?;
+        let key = match (&self.wheels, &self.twist) {
+            (Some(_), Some(_)) => {
+                return Err(c.err("commands", "give `wheels` or `twist`, not both"));
+            }
+            (None, None) => {
+                return Err(c.err(
+                    "commands",
+                    "needs `wheels = [[t, left, right], …]` or `twist = [[t, v, omega], …]`",
+                ));
+            }
+            (Some(_), None) => "commands.wheels",
+            (None, Some(_)) => "commands.twist",
+        };
+        let (pts, _) = self.points();
+        if pts.is_empty() {
+            return Err(c.err(key, "needs at least one point"));
+        }
+        for (i, p) in pts.iter().enumerate() {
+            if !p.iter().all(|v| v.is_finite()) {
+                return Err(c.err(&format!("{key}[{i}]"), format!("{p:?} is not finite")));
+            }
+            if i > 0 && p[0] < pts[i - 1][0] {
+                return Err(c.err(
+                    &format!("{key}[{i}]"),
+                    format!(
+                        "times must not decrease: t = {} s follows t = {} s",
+                        p[0],
+                        pts[i - 1][0]
+                    ),
+                ));
+            }
+            if i > 1 && p[0] == pts[i - 1][0] && p[0] == pts[i - 2][0] {
+                return Err(c.err(
+                    &format!("{key}[{i}]"),
+                    format!("three points at t = {} s: a step takes two", p[0]),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The schedule's value at `t`: `[left, right]` or `[v, ω]`. At a step the later point wins.
+    pub fn value_at(&self, t: f64) -> [f64; 2] {
+        let (pts, _) = self.points();
+        let i = pts.partition_point(|p| p[0] <= t);
+        if i == 0 {
+            return [pts[0][1], pts[0][2]];
+        }
+        if i == pts.len() {
+            let p = pts[pts.len() - 1];
+            return [p[1], p[2]];
+        }
+        let (a, b) = (pts[i - 1], pts[i]);
+        let s = (t - a[0]) / (b[0] - a[0]);
+        [a[1] + s * (b[1] - a[1]), a[2] + s * (b[2] - a[2])]
+    }
+
+    /// The command sent at `t`; `conv` turns (v, ω) into wheel speeds and back.
+    pub fn command_at(&self, t: f64, conv: CommandConversion) -> PlantCommand {
+        let (_, wheels) = self.points();
+        let [a, b] = self.value_at(t);
+        let (r, sep) = (conv.wheel_radius, conv.wheel_separation);
+        if wheels {
+            PlantCommand {
+                v: 0.5 * r * (a + b),
+                omega: r * (b - a) / sep,
+                wheel_speeds: [a, b],
+            }
+        } else {
+            PlantCommand {
+                v: a,
+                omega: b,
+                wheel_speeds: crate::sim::controller::wheel_speeds(a, b, r, sep),
+            }
+        }
+    }
+
+    /// Time of the last point \[s\].
+    pub fn end(&self) -> f64 {
+        self.points().0.last().map_or(0.0, |p| p[0])
+    }
+}
+
+/// The conversion a scenario's robot driver uses: the asset's nominal r and B.
+pub fn scenario_conversion(sc: &Scenario) -> CommandConversion {
+    CommandConversion {
+        wheel_radius: sc.controller_wheel_radius,
+        wheel_separation: sc.controller_wheel_separation,
+    }
+}
+
+/// The open-loop source of the sampled loop: the schedule's command at each update.
+struct Scheduled<'a> {
+    schedule: &'a CommandSchedule,
+    conv: CommandConversion,
+}
+
+impl CommandSource for Scheduled<'_> {
+    fn update(&mut self, t: f64, _measured: Pose, truth: Pose) -> Result<Update, SimError> {
+        let cmd = self.schedule.command_at(t, self.conv);
+        Ok(Update {
+            command: cmd,
+            // No path: the reference is the robot itself, the errors zero.
+            control: ControlSignals {
+                v: cmd.v,
+                omega: cmd.omega,
+                reference: truth,
+                ..ControlSignals::default()
+            },
+            warning: None,
+        })
+    }
+
+    fn start_note(&self) -> &'static str {
+        "open loop ([commands]) "
+    }
+
+    fn rows_hint(&self, steps: u64, dt: f64) -> Option<usize> {
+        Some((steps as f64 * self.schedule.rate_hz * dt) as usize + 1)
+    }
+}
+
+/// Run an open-loop scenario: the schedule sent at its rate, the sensor on
+/// its own, one [`Sample`](crate::sim::trace::Sample) per command update (the closed loop's
+/// [`run_driven`], with the schedule in the controller's place).
+pub fn run_scenario(
+    scenario: &Scenario,
+    schedule: &CommandSchedule,
+    plant: &mut dyn Plant,
+    plant_name: &str,
+    opts: RunOptions<'_>,
+    obs: &mut dyn Observer,
+) -> Result<RunEnd, SimError> {
+    let mut source = Scheduled {
+        schedule,
+        conv: scenario_conversion(scenario),
+    };
+    run_driven(
+        scenario,
+        plant,
+        plant_name,
+        schedule.rate_hz,
+        &mut source,
+        opts,
+        obs,
+    )
+}
+
+/// Physics step of a time `t` after `t_start`, and the fraction past it (0 on a step).
+fn step_of(t: f64, t_start: f64, dt: f64) -> (u64, f64) {
+    let s = ((t - t_start) / dt).max(0.0);
+    let k = s.round();
+    // Times on the physics grid (up to print round-off) are exact steps.
+    if (s - k).abs() < 1e-6 {
+        (k as u64, 0.0)
+    } else {
+        (s.floor() as u64, s - s.floor())
+    }
+}
+
+/// Blend two poses (heading along the shorter arc).
+fn lerp(a: Pose, b: Pose, s: f64) -> Pose {
+    Pose::new(
+        a.x + s * (b.x - a.x),
+        a.y + s * (b.y - a.y),
+        wrap_angle(a.psi + s * wrap_angle(b.psi - a.psi)),
+    )
+}
+
+/// Drive `plant` (at time `t_start` now) by `commands` (in time order; each
+/// applies from the physics step nearest its time and holds until the next;
+/// the last one at or before `t_start` applies from the start) and return its
+/// true pose at each of the increasing `query` times (linear interpolation
+/// between physics steps; `query` times before `t_start` give the start pose).
+/// Stops early, with the poses so far, if the plant's pose turns non-finite.
+///
+/// Not [`run_driven`]: a log has no sensor to simulate and no command rate;
+/// its commands apply at their own timestamps and the plant is read between
+/// physics steps.
+pub fn simulate(
+    plant: &mut dyn Plant,
+    clock: Clock,
+    t_start: f64,
+    commands: &[Timed<PlantCommand>],
+    query: &[f64],
+) -> Vec<Pose> {
+    let dt = clock.dt();
+    let mut out = Vec::with_capacity(query.len());
+    let Some(&last) = query.last() else {
+        return out;
+    };
+    let (last_step, frac) = step_of(last, t_start, dt);
+    let n = last_step + u64::from(frac > 0.0);
+    // Each command applies from the physics step nearest its time (those before
+    // the start from step 0, the last of them winning).
+    let apply_step = |t: f64| ((t - t_start) / dt).round().max(0.0) as u64;
+    let mut ci = 0;
+    let mut qi = 0;
+    let mut prev = plant.pose();
+    for k in 0..=n {
+        let pose = plant.pose();
+        if !pose.is_finite() {
+            return out;
+        }
+        // Queries between step k-1 and k, then on step k.
+        while qi < query.len() {
+            let (qk, s) = step_of(query[qi], t_start, dt);
+            if s > 0.0 && qk + 1 == k {
+                out.push(lerp(prev, pose, s));
+            } else if s == 0.0 && qk == k {
+                out.push(pose);
+            } else {
+                break;
+            }
+            qi += 1;
+        }
+        if k == n {
+            break;
+        }
+        while ci < commands.len() && apply_step(commands[ci].t) <= k {
+            plant.set_command(&commands[ci].value);
+            ci += 1;
+        }
+        prev = pose;
+        plant.step();
+    }
+    out
+}
+
+/// A named scenario file of `scenarios/calibration/`, for tests and docs.
+pub fn calibration_scenario(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios/calibration")
+        .join(format!("{name}.toml"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::plant::kinematic::{Unicycle, unicycle_exact};
+
+    fn sched(points: Vec<[f64; 3]>) -> CommandSchedule {
+        CommandSchedule {
+            rate_hz: 100.0,
+            wheels: None,
+            twist: Some(points),
+        }
+    }
+
+    #[test]
+    fn schedule_is_piecewise_linear_with_steps() {
+        let s = sched(vec![
+            [0.0, 0.0, 1.0],
+            [1.0, 0.2, 1.0],
+            [1.0, 0.5, 0.0],
+            [2.0, 0.5, 0.0],
+        ]);
+        assert_eq!(s.value_at(-1.0), [0.0, 1.0]);
+        assert!((s.value_at(0.5)[0] - 0.1).abs() < 1e-15);
+        assert_eq!(s.value_at(1.0), [0.5, 0.0]);
+        assert_eq!(s.value_at(9.0), [0.5, 0.0]);
+        let c = Checker::new(Path::new("s.toml"));
+        let clock = Clock::from_seconds(1e-3).unwrap();
+        assert!(s.validate(&c, clock).is_ok());
+        let bad = sched(vec![[1.0, 0.0, 0.0], [0.5, 0.0, 0.0]]);
+        let e = bad.validate(&c, clock).unwrap_err();
+        assert_eq!(e.key, "commands.twist[1]");
+        let both = CommandSchedule {
+            wheels: Some(vec![[0.0, 1.0, 1.0]]),
+            ..s.clone()
+        };
+        assert!(
+            both.validate(&c, clock)
+                .unwrap_err()
+                .reason
+                .contains("not both")
+        );
+        let nan = sched(vec![[0.0, f64::NAN, 0.0]]);
+        assert!(
+            nan.validate(&c, clock)
+                .unwrap_err()
+                .reason
+                .contains("not finite")
+        );
+        let fast = CommandSchedule {
+            rate_hz: 5000.0,
+            ..s
+        };
+        assert_eq!(
+            fast.validate(&c, clock).unwrap_err().key,
+            "commands.rate_hz"
+        );
+    }
+
+    #[test]
+    fn simulate_holds_commands_and_samples_between_steps() {
+        // The unicycle under held (v, ω): exact arcs give an independent oracle.
+        let clock = Clock::from_seconds(1e-3).unwrap();
+        let cmd = |v, omega| PlantCommand {
+            v,
+            omega,
+            wheel_speeds: [0.0; 2],
+        };
+        let commands = vec![
+            Timed {
+                t: -0.5,
+                value: cmd(0.3, 0.0),
+            },
+            Timed {
+                t: 0.2,
+                value: cmd(0.3, 1.0),
+            },
+        ];
+        let p0 = Pose::new(1.0, -1.0, 0.3);
+        let mut plant = Unicycle::new(p0, clock.dt());
+        let q = [0.0, 0.1, 0.2, 0.35, 0.5];
+        let got = simulate(&mut plant, clock, 0.0, &commands, &q);
+        assert_eq!(got.len(), q.len());
+        let a = unicycle_exact(p0, 0.3, 0.0, 0.2);
+        for (i, &t) in q.iter().enumerate() {
+            let want = if t <= 0.2 {
+                unicycle_exact(p0, 0.3, 0.0, t)
+            } else {
+                unicycle_exact(a, 0.3, 1.0, t - 0.2)
+            };
+            let e = (got[i].x - want.x).hypot(got[i].y - want.y);
+            assert!(
+                e < 1e-12 && (got[i].psi - want.psi).abs() < 1e-12,
+                "t = {t}: {e}"
+            );
+        }
+        // Between steps: linear interpolation of the straight part is exact.
+        let mut plant = Unicycle::new(p0, clock.dt());
+        let got = simulate(&mut plant, clock, 0.0, &commands, &[0.0105]);
+        let want = unicycle_exact(p0, 0.3, 0.0, 0.0105);
+        assert!((got[0].x - want.x).abs() < 1e-14 && (got[0].y - want.y).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,910 @@
+//! The rapier2d physics twin of a (2,0) robot (the Garcia, or any robot asset).
+//!
+//! The chassis is one dynamic rapier body seen from above (gravity zero in
+//! rapier; the wheel normal loads come from m g and the centre of mass). Each
+//! physics step:
+//!
+//! 1. the wheel-speed loop fires at its own rate ([`Ticker`]): it reads the
+//!    encoders, updates the odometry and sets the motor voltages (held);
+//! 2. each motor's torque advances its wheel spin (implicit in the back-EMF);
+//! 3. the caster's rolling resistance acts at its contact point;
+//! 4. the wheel contacts are solved at velocity level, both wheels together
+//!    and exactly (`coulomb`): a gripping wheel's slip vanishes with its
+//!    impulse within the friction circle μ N Δt; a sliding wheel's impulse
+//!    lies on the circle against its post-impulse slip (Coulomb's maximal
+//!    dissipation). [`ContactModel::SlipTyre`] instead makes the force grow
+//!    linearly with the post-impulse slip up to μ N, then slide the same way;
+//! 5. the impulses are applied to the rapier body (their sum at the centre of
+//!    mass with `apply_impulse`, their moment with `apply_torque_impulse`: the
+//!    velocity changes at once), and rapier integrates that velocity and
+//!    resolves chassis–arena contacts.
+//!
+//! The chassis pose and velocity are never set from the commands: only
+//! rapier's integration of the impulses moves it.
+
+mod contact;
+mod coulomb;
+mod energy;
+mod loads;
+mod motor;
+mod steady;
+mod wheel_loop;
+mod world;
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use rapier2d_f64::math::Vector;
+use serde::Deserialize;
+
+pub use loads::{LoadModel, NormalLoads, normal_loads};
+pub use motor::DcMotor;
+pub use world::{BareRapier, bare_rapier_step_world};
+
+use self::contact::{BodyVel, FrictionLaw, WheelContact, caster_force, solve_wheels};
+use self::energy::{EnergyLedger, impulse_work};
+use self::steady::SteadyMotion;
+use self::wheel_loop::{Encoder, Odometry, SpeedPi};
+use self::world::{CHASSIS_TAG, RapierWorld};
+use crate::error::Checker;
+use crate::model::arena::Arena;
+use crate::model::clock::{Clock, Ticker};
+use crate::model::geometry::Pose;
+use crate::model::robot::{Geometry, Robot};
+use crate::sim::plant::{DynamicSummary, Plant, PlantCommand};
+use crate::sim::trace::{Collision, Event, EventKind, WheelSignals};
+
+/// Wheel–floor contact model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactModel {
+    /// Velocity-level rigid Coulomb contact: no slip within the friction
+    /// circle, maximal dissipation on it (default).
+    #[default]
+    Constraint,
+    /// A smooth slip-based tyre model: force linear in the slip velocity up to
+    /// μ N, reached at a slip of 5 cm/s, then Coulomb sliding (against the slip).
+    SlipTyre,
+}
+
+/// The world the twin lives in: everything that is not the robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwinEnv {
+    /// Physics step \[s\] (rapier's `dt`), default 1 ms.
+    pub physics_dt: f64,
+    /// Wheel–floor friction coefficient μ.
+    pub friction: f64,
+    /// Gravity, acting out of the plane [m/s²].
+    pub gravity: f64,
+    pub contact_model: ContactModel,
+    pub arena: Arena,
+}
+
+impl Default for TwinEnv {
+    /// 1 ms steps, μ = 0.8 (rubber on a lab floor, the scenario default),
+    /// g = 9.81, no obstacles.
+    fn default() -> Self {
+        Self {
+            physics_dt: 1e-3,
+            friction: 0.8,
+            gravity: 9.81,
+            contact_model: ContactModel::Constraint,
+            arena: Arena::default(),
+        }
+    }
+}
+
+pub use self::coulomb::MAX_ITERATIONS as MAX_CONTACT_ITERATIONS;
+/// Caster rolling resistance fades linearly below this contact speed [m/s].
+const CASTER_V_EPS: f64 = 5e-3;
+/// Slip velocity at which the slip-tyre force reaches μ N [m/s].
+const TYRE_SLIP_SATURATION: f64 = 0.05;
+/// A chassis–arena contact point closer than this counts as touching [m]
+/// (rapier also reports speculative contacts up to its prediction distance).
+const TOUCH_DISTANCE: f64 = 5e-4;
+/// A contact must be broken this long before a new touch is a new collision [s].
+const CONTACT_RELEASE_S: f64 = 0.05;
+/// A wheel must grip this long before a new slide is a new slip onset [s].
+const SLIP_RELEASE_S: f64 = 0.1;
+
+/// The physics twin: a [`Plant`] moved only by forces.
+pub struct Twin {
+    rw: RapierWorld,
+    clock: Clock,
+    loop_ticker: Ticker,
+    /// Physics steps taken.
+    k: u64,
+    /// The next step on which the wheel-speed loop fires (step 0 always does).
+    next_loop_step: u64,
+    dt: f64,
+    // Robot constants.
+    /// `[left, right]` true wheel radii [m].
+    radii: [f64; 2],
+    separation: f64,
+    spin_inertia: f64,
+    /// `[left, right]` set-point limits [rad/s].
+    max_wheel_speed: [f64; 2],
+    /// Rapier's inverse mass and yaw inertia of the chassis (what its impulses use).
+    inv_mass: f64,
+    inv_inertia: f64,
+    caster_x: f64,
+    /// Caster rolling-resistance coefficient (force = c N_caster).
+    caster_coefficient: f64,
+    motor: DcMotor,
+    load_model: LoadModel,
+    /// The loads of the last step, and which contacts were lifted.
+    loads: NormalLoads,
+    lifted: [bool; 3],
+    /// Acceleration of the centre of mass over the last step, world frame [m/s²].
+    accel: Vector,
+    friction: f64,
+    contact_model: ContactModel,
+    encoder: Encoder,
+    // Wheel state, [left, right].
+    pi: [SpeedPi; 2],
+    omega: [f64; 2],
+    angle: [f64; 2],
+    set: [f64; 2],
+    voltage: [f64; 2],
+    torque: [f64; 2],
+    slip: [[f64; 2]; 2],
+    last_contact_iterations: u32,
+    max_contact_iterations: u32,
+    /// Steps whose contact solve used all [`MAX_CONTACT_ITERATIONS`] (must stay 0).
+    contact_cap_hits: u64,
+    // Encoder memory of the last loop update.
+    last_read: [f64; 2],
+    last_loop_step: Option<u64>,
+    odometry: Odometry,
+    ledger: EnergyLedger,
+    /// Kinetic energy at construction [J].
+    initial_kinetic: f64,
+    // Event state.
+    motor_saturated: bool,
+    /// Per contact `[left, right, caster]`: in a lift episode, and steps loaded since.
+    lift_episode: [bool; 3],
+    loaded_steps: [u64; 3],
+    sliding: [bool; 2],
+    gripping_steps: [u64; 2],
+    release_steps: u64,
+    /// Per obstacle: in a contact episode, and steps since it was last touched.
+    touching: Vec<bool>,
+    apart_steps: Vec<u64>,
+    contact_release_steps: u64,
+    events: Vec<Event>,
+    collisions: Vec<Collision>,
+    // Run statistics.
+    loop_updates: u64,
+    loop_saturated: u64,
+    slip_steps: u64,
+    max_lateral_slip: f64,
+    min_wheel_load: f64,
+}
+
+impl std::fmt::Debug for Twin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Twin")
+            .field("step", &self.k)
+            .field("pose", &self.pose())
+            .field("omega", &self.omega)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Twin {
+    /// Build the twin with P at `initial`, at rest.
+    pub fn new(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Twin> {
+        robot.validate()?;
+        let clock = Clock::from_seconds(env.physics_dt)
+            .map_err(|e| anyhow::anyhow!("twin `physics_dt`: {e}"))?;
+        if !(env.friction.is_finite() && env.friction >= 0.0) {
+            bail!(
+                "twin `friction`: μ must be a finite number >= 0, got {}",
+                env.friction
+            );
+        }
+        if !(env.gravity.is_finite() && env.gravity > 0.0) {
+            bail!(
+                "twin `gravity`: must be a finite number > 0, got {}",
+                env.gravity
+            );
+        }
+        let loop_ticker = Ticker::new(clock, robot.wheel_speed_loop.rate_hz)
+            .map_err(|e| anyhow::anyhow!("`wheel_speed_loop.rate_hz`: {e}"))?;
+        env.arena
+            .validate(&Checker::new(Path::new("<twin arena>")))
+            .context("twin arena")?;
+        let load_model = LoadModel::from_robot(robot, env.gravity)?;
+        let loads = load_model.static_loads();
+        let rw = RapierWorld::new(robot, env, initial)?;
+        let mp = rw.world.bodies[rw.chassis].mass_properties();
+        let (inv_mass, inv_inertia) = (mp.effective_inv_mass.x, mp.effective_world_inv_inertia);
+        let motor = DcMotor::from_robot(robot);
+        let pi = SpeedPi::from_robot(robot, &motor);
+        let n = env.arena.obstacles.len();
+        Ok(Twin {
+            rw,
+            clock,
+            loop_ticker,
+            k: 0,
+            next_loop_step: 0,
+            dt: clock.dt(),
+            radii: robot.wheel_radii(),
+            separation: robot.geometry.wheel_separation,
+            spin_inertia: robot.wheel_spin_inertia(),
+            max_wheel_speed: robot.max_wheel_angular_speeds(),
+            inv_mass,
+            inv_inertia,
+            caster_x: robot.wheels.caster_x,
+            caster_coefficient: robot.wheels.caster_rolling_resistance,
+            motor,
+            load_model,
+            loads,
+            lifted: [false; 3],
+            accel: Vector::ZERO,
+            friction: env.friction,
+            contact_model: env.contact_model,
+            encoder: Encoder::from_robot(robot),
+            pi: [pi; 2],
+            omega: [0.0; 2],
+            angle: [0.0; 2],
+            set: [0.0; 2],
+            voltage: [0.0; 2],
+            torque: [0.0; 2],
+            slip: [[0.0; 2]; 2],
+            last_contact_iterations: 0,
+            max_contact_iterations: 0,
+            contact_cap_hits: 0,
+            last_read: [0.0; 2],
+            last_loop_step: None,
+            odometry: Odometry {
+                pose: initial,
+                r: robot.wheel_radii(),
+                b: robot.geometry.wheel_separation,
+            },
+            ledger: EnergyLedger::default(),
+            initial_kinetic: 0.0,
+            motor_saturated: false,
+            lift_episode: [false; 3],
+            loaded_steps: [0; 3],
+            sliding: [false; 2],
+            gripping_steps: [0; 2],
+            release_steps: clock.steps_in(SLIP_RELEASE_S).max(1),
+            touching: vec![false; n],
+            apart_steps: vec![0; n],
+            contact_release_steps: clock.steps_in(CONTACT_RELEASE_S).max(1),
+            events: Vec::new(),
+            collisions: Vec::new(),
+            loop_updates: 0,
+            loop_saturated: 0,
+            slip_steps: 0,
+            max_lateral_slip: 0.0,
+            min_wheel_load: loads.wheel[0].min(loads.wheel[1]),
+        })
+    }
+
+    /// Build the twin with P at `initial`, already moving: the chassis with
+    /// forward speed `v` [m/s] and yaw rate `omega` [rad/s] (body frame), each
+    /// wheel spinning at its rolling speed (v ∓ ω B/2)/r_i, and the encoders
+    /// as if they had turned at those speeds for one loop period before t = 0
+    /// (so the first loop update measures the speed instead of a step from
+    /// rest). An initial condition, as for a restart from a measured state.
+    ///
+    /// The motors start where they hold that motion: each wheel's speed loop
+    /// holds the voltage that drives its wheel, at its rolling speed, with the
+    /// force the wheel must push with (the caster's rolling resistance and the
+    /// steady turn's inertial load, shared by the statics of `steady`) plus
+    /// the back-EMF and the viscous drag ([`DcMotor::holding_voltage`]); its
+    /// integrator is filled to match. A loop asked for the rolling speeds then
+    /// keeps the motion without the transient of integrators that start empty.
+    pub fn with_velocity(
+        robot: &Robot,
+        env: &TwinEnv,
+        initial: Pose,
+        v: f64,
+        omega: f64,
+    ) -> Result<Twin> {
+        if !(v.is_finite() && omega.is_finite()) {
+            bail!("initial velocity must be finite, got v = {v} m/s, ω = {omega} rad/s");
+        }
+        let mut twin = Twin::new(robot, env, initial)?;
+        let rb = &mut twin.rw.world.bodies[twin.rw.chassis];
+        let pos = *rb.position();
+        let heading = pos.rotation.transform_vector(Vector::X);
+        // v_com = v_P + ω × (com − P).
+        let linvel = heading * v + (rb.center_of_mass() - pos.translation).perp() * omega;
+        rb.set_linvel(linvel, true);
+        rb.set_angvel(omega, true);
+        // Steady motion: the centre of mass accelerates centripetally, ω × v.
+        twin.accel = linvel.perp() * omega;
+        let half = 0.5 * twin.separation;
+        let period = twin.loop_ticker.period();
+        for (i, side) in [-1.0, 1.0].into_iter().enumerate() {
+            twin.omega[i] = (v + side * omega * half) / twin.radii[i];
+            twin.last_read[i] = twin.encoder.read(twin.angle[i] - twin.omega[i] * period);
+        }
+        (twin.loads, twin.lifted) = twin.load_model.loads(twin.body_accel());
+        twin.min_wheel_load = twin.loads.wheel[0].min(twin.loads.wheel[1]);
+        twin.hold_steady_motion(robot, v, omega);
+        twin.initial_kinetic = twin.kinetic_energy();
+        Ok(twin)
+    }
+
+    /// Start the motors and their loops at the voltages that hold the steady
+    /// motion (v, ω) with the wheels at their current (rolling) speeds.
+    fn hold_steady_motion(&mut self, robot: &Robot, v: f64, omega: f64) {
+        let motion = SteadyMotion {
+            v,
+            omega,
+            mass: 1.0 / self.inv_mass,
+            com: [robot.inertia.com_x, robot.inertia.com_y],
+            separation: self.separation,
+        };
+        let vc = motion.velocity_at([self.caster_x, 0.0]);
+        let caster = caster_force(
+            self.caster_coefficient * self.loads.caster,
+            Vector::new(vc[0], vc[1]),
+            CASTER_V_EPS,
+        );
+        let (push, _) = motion.wheel_forces([caster.x, caster.y], self.caster_x);
+        for (i, &force) in push.iter().enumerate() {
+            // The floor pushes the chassis with F_i and the rim back with
+            // τ_i = r_i F_i. In a step the motor first spins the wheel up by
+            // r_i F_i Δt / J (implicit in its speed, `DcMotor::advance_spin`)
+            // and the contact takes that back: the torque is made at that speed.
+            let tau = self.radii[i] * force;
+            let spun = self.omega[i] + tau * self.dt / self.spin_inertia;
+            let (volts, _) = self.motor.holding_voltage(spun, tau);
+            self.pi[i].hold(self.omega[i], volts);
+            self.voltage[i] = volts;
+            self.torque[i] = self.motor.torque(volts, spun);
+        }
+    }
+
+    /// Let the odometry integrate the encoders with the wheel radii and the
+    /// separation of `believed` (the robot's nominal geometry, e.g. the asset
+    /// before a scenario's `[robot]` overrides) instead of the true ones the
+    /// twin was built with. The contacts keep the true radii.
+    pub fn with_odometry_geometry(mut self, believed: &Geometry) -> Result<Twin> {
+        let c = Checker::new(Path::new("<odometry geometry>"));
+        let radii = believed.wheel_radii();
+        for (k, r) in ["wheel_radius_left", "wheel_radius_right"]
+            .iter()
+            .zip(radii)
+        {
+            c.positive(k, r)?;
+        }
+        c.positive("wheel_separation", believed.wheel_separation)?;
+        self.odometry.r = radii;
+        self.odometry.b = believed.wheel_separation;
+        Ok(self)
+    }
+
+    /// The normal loads of the wheels and the caster in the last step (at
+    /// construction: those of the initial motion) \[N\].
+    pub fn normal_loads(&self) -> NormalLoads {
+        self.loads
+    }
+
+    /// Acceleration of the centre of mass over the last step, body frame
+    /// (x forward, y left) [m/s²]: what the next step's loads use.
+    pub fn body_accel(&self) -> [f64; 2] {
+        let rb = &self.rw.world.bodies[self.rw.chassis];
+        let t = rb.position().rotation.transform_vector(Vector::X);
+        [self.accel.dot(t), self.accel.dot(t.perp())]
+    }
+
+    /// Kinetic energy of the chassis (translation and yaw) and the wheel spins \[J\].
+    pub fn kinetic_energy(&self) -> f64 {
+        let rb = &self.rw.world.bodies[self.rw.chassis];
+        let (v, w) = (rb.linvel(), rb.angvel());
+        0.5 * v.length_squared() / self.inv_mass
+            + 0.5 * w * w / self.inv_inertia
+            + 0.5
+                * self.spin_inertia
+                * (self.omega[0] * self.omega[0] + self.omega[1] * self.omega[1])
+    }
+
+    /// Physics steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.k
+    }
+
+    /// Newton iterations the last contact solve took (0: a closed-form case).
+    pub fn last_contact_iterations(&self) -> u32 {
+        self.last_contact_iterations
+    }
+
+    /// Yaw rate of the chassis [rad/s].
+    pub fn yaw_rate(&self) -> f64 {
+        self.rw.world.bodies[self.rw.chassis].angvel()
+    }
+
+    /// Wheel-speed loop update: read the encoders, dead-reckon, set the voltages.
+    fn loop_update(&mut self) {
+        let k = self.k;
+        let read = [
+            self.encoder.read(self.angle[0]),
+            self.encoder.read(self.angle[1]),
+        ];
+        let (period, d) = match self.last_loop_step {
+            Some(k0) => (
+                (k - k0) as f64 * self.dt,
+                [read[0] - self.last_read[0], read[1] - self.last_read[1]],
+            ),
+            // The first update: `last_read` is the reading one period before
+            // t = 0 (zero at rest; see `with_velocity`).
+            None => (
+                self.loop_ticker.period(),
+                [read[0] - self.last_read[0], read[1] - self.last_read[1]],
+            ),
+        };
+        if self.last_loop_step.is_some() {
+            self.odometry.update(d[0], d[1]);
+        }
+        let mut saturated = [false; 2];
+        for i in 0..2 {
+            let measured = match self.encoder.rad_per_tick {
+                Some(_) => d[i] / period,
+                None => self.omega[i],
+            };
+            let out = self.pi[i].update(self.set[i], measured, period, &self.motor, self.omega[i]);
+            self.voltage[i] = out.voltage;
+            saturated[i] = out.saturated;
+        }
+        self.last_read = read;
+        self.last_loop_step = Some(k);
+        self.loop_updates += 1;
+        let any = saturated[0] || saturated[1];
+        if any {
+            self.loop_saturated += 1;
+            if !self.motor_saturated {
+                let which = match saturated {
+                    [true, true] => "both motors",
+                    [true, false] => "left motor",
+                    _ => "right motor",
+                };
+                self.events.push(Event {
+                    t_ns: self.clock.t_ns(k),
+                    kind: EventKind::Saturation,
+                    message: format!(
+                        "{which} saturated (voltage {:.2} V / {:.2} V)",
+                        self.voltage[0], self.voltage[1]
+                    ),
+                });
+            }
+        }
+        self.motor_saturated = any;
+    }
+
+    /// Chassis–arena contacts after the rapier step; records contact starts
+    /// (a contact broken for less than [`CONTACT_RELEASE_S`] continues its episode).
+    fn detect_collisions(&mut self) {
+        if self.touching.is_empty() {
+            return;
+        }
+        // Assume apart; a touch found below resets the count.
+        for (apart, &on) in self.apart_steps.iter_mut().zip(&self.touching) {
+            if on {
+                *apart += 1;
+            }
+        }
+        let w = &self.rw.world;
+        let t_ns = self.clock.t_ns(self.k + 1);
+        for pair in w.narrow_phase.contact_pairs_with(self.rw.chassis_collider) {
+            let other = if pair.collider1 == self.rw.chassis_collider {
+                pair.collider2
+            } else {
+                pair.collider1
+            };
+            let Some(oc) = w.colliders.get(other) else {
+                continue;
+            };
+            if oc.user_data == CHASSIS_TAG {
+                continue;
+            }
+            let idx = oc.user_data as usize;
+            let mut deepest: Option<(f64, Vector)> = None;
+            for m in pair.manifolds() {
+                for p in &m.points {
+                    if p.dist <= TOUCH_DISTANCE && deepest.is_none_or(|(d, _)| p.dist < d) {
+                        let c1 = &w.colliders[pair.collider1];
+                        deepest = Some((p.dist, c1.position() * p.local_p1));
+                    }
+                }
+            }
+            if let Some((_, point)) = deepest {
+                self.apart_steps[idx] = 0;
+                if !self.touching[idx] {
+                    self.touching[idx] = true;
+                    let t_s = t_ns as f64 * 1e-9;
+                    self.collisions.push(Collision {
+                        t_s,
+                        x: point.x,
+                        y: point.y,
+                    });
+                    self.events.push(Event {
+                        t_ns,
+                        kind: EventKind::Collision,
+                        message: format!(
+                            "chassis hit arena obstacle {idx} at ({:.3}, {:.3}) m",
+                            point.x, point.y
+                        ),
+                    });
+                }
+            }
+        }
+        for (on, &apart) in self.touching.iter_mut().zip(&self.apart_steps) {
+            if apart >= self.contact_release_steps {
+                *on = false;
+            }
+        }
+    }
+
+    /// Load statistics and lift-off events (with the slip events' hysteresis).
+    /// A contact solve that stopped at its iteration cap: counted, and loud
+    /// on the first (the step is inexact; never seen on a shipped scenario).
+    /// Out of line, off the step's hot path.
+    #[cold]
+    #[inline(never)]
+    fn contact_cap_hit(&mut self, iterations: u32) {
+        if self.contact_cap_hits == 0 {
+            self.events.push(Event {
+                t_ns: self.clock.t_ns(self.k),
+                kind: EventKind::Warning,
+                message: format!(
+                    "wheel-floor contact: the Coulomb solve stopped at its cap of {iterations} \
+                     iterations unconverged; the step's impulse is the last iterate \
+                     (counted in contact_iteration_cap_hits)"
+                ),
+            });
+        }
+        self.contact_cap_hits += 1;
+    }
+
+    fn record_lift(&mut self, lifted: [bool; 3]) {
+        self.lifted = lifted;
+        self.min_wheel_load = self
+            .min_wheel_load
+            .min(self.loads.wheel[0].min(self.loads.wheel[1]));
+        for (i, name) in ["left wheel", "right wheel", "caster"].iter().enumerate() {
+            if lifted[i] {
+                if !self.lift_episode[i] {
+                    self.lift_episode[i] = true;
+                    let a = self.body_accel();
+                    self.events.push(Event {
+                        t_ns: self.clock.t_ns(self.k),
+                        kind: EventKind::Warning,
+                        message: format!(
+                            "{name} lifts: its load would go negative at an acceleration of \
+                             ({:.2}, {:.2}) m/s² (the planar twin keeps it on the floor with zero load)",
+                            a[0], a[1]
+                        ),
+                    });
+                }
+                self.loaded_steps[i] = 0;
+            } else if self.lift_episode[i] {
+                self.loaded_steps[i] += 1;
+                if self.loaded_steps[i] >= self.release_steps {
+                    self.lift_episode[i] = false;
+                }
+            }
+        }
+    }
+
+    /// Slip statistics and slip-onset events (with hysteresis) for this step.
+    fn record_slip(&mut self, sliding: [bool; 2]) {
+        if sliding[0] || sliding[1] {
+            self.slip_steps += 1;
+        }
+        for i in 0..2 {
+            self.max_lateral_slip = self.max_lateral_slip.max(self.slip[i][1].abs());
+            if sliding[i] {
+                if !self.sliding[i] {
+                    self.sliding[i] = true;
+                    self.events.push(Event {
+                        t_ns: self.clock.t_ns(self.k),
+                        kind: EventKind::SlipOnset,
+                        message: format!(
+                            "{} wheel slides (slip {:.3} m/s along, {:.3} m/s across)",
+                            ["left", "right"][i],
+                            self.slip[i][0],
+                            self.slip[i][1]
+                        ),
+                    });
+                }
+                self.gripping_steps[i] = 0;
+            } else if self.sliding[i] {
+                self.gripping_steps[i] += 1;
+                if self.gripping_steps[i] >= self.release_steps {
+                    self.sliding[i] = false;
+                }
+            }
+        }
+    }
+}
+
+impl Plant for Twin {
+    fn set_command(&mut self, cmd: &PlantCommand) {
+        self.set = std::array::from_fn(|i| {
+            let (w, lim) = (cmd.wheel_speeds[i], self.max_wheel_speed[i]);
+            if w.is_finite() {
+                w.clamp(-lim, lim)
+            } else {
+                0.0
+            }
+        });
+    }
+
+    fn step(&mut self) {
+        if self.k == self.next_loop_step {
+            self.loop_update();
+            self.next_loop_step = self.loop_ticker.next_after(self.k);
+        }
+        // Normal loads from the statics under the last step's acceleration.
+        let (loads, lifted) = self.load_model.loads(self.body_accel());
+        self.loads = loads;
+        self.record_lift(lifted);
+        // Motors act on the wheel spins first (semi-implicit).
+        for i in 0..2 {
+            let w0 = self.omega[i];
+            let u = self
+                .motor
+                .advance_spin(self.voltage[i], w0, self.spin_inertia, self.dt);
+            self.omega[i] = u.omega;
+            self.torque[i] = u.torque;
+            self.ledger
+                .motor(self.dt, &self.motor, self.voltage[i], w0, &u);
+        }
+        let rb = &self.rw.world.bodies[self.rw.chassis];
+        let pos = *rb.position();
+        let v_start = rb.linvel();
+        let mut body = BodyVel {
+            inv_mass: self.inv_mass,
+            inv_inertia: self.inv_inertia,
+            com: rb.center_of_mass(),
+            linvel: v_start,
+            angvel: rb.angvel(),
+        };
+        let t = pos.rotation.transform_vector(Vector::X);
+        let n = t.perp();
+        // Caster rolling resistance, from the velocity before the wheel solve.
+        let caster_point = pos * Vector::new(self.caster_x, 0.0);
+        let vc0 = body.velocity_at(caster_point);
+        let caster_impulse =
+            caster_force(self.caster_coefficient * loads.caster, vc0, CASTER_V_EPS) * self.dt;
+        body.apply_impulse(caster_impulse, caster_point);
+        let vc1 = body.velocity_at(caster_point);
+        self.ledger.caster_loss -= impulse_work(
+            [caster_impulse.x, caster_impulse.y],
+            [vc0.x, vc0.y],
+            [vc1.x, vc1.y],
+        );
+        let half = 0.5 * self.separation;
+        let contacts: [WheelContact; 2] = std::array::from_fn(|i| WheelContact {
+            point: pos * Vector::new(0.0, if i == 0 { half } else { -half }),
+            t,
+            n,
+            limit: self.friction * loads.wheel[i] * self.dt,
+        });
+        let law = match self.contact_model {
+            ContactModel::Constraint => FrictionLaw::Rigid,
+            ContactModel::SlipTyre => FrictionLaw::Tyre {
+                slip_saturation: TYRE_SLIP_SATURATION,
+            },
+        };
+        let sol = solve_wheels(
+            &mut body,
+            &mut self.omega,
+            &contacts,
+            self.radii,
+            self.spin_inertia,
+            law,
+        );
+        for i in 0..2 {
+            self.ledger.friction_loss -=
+                impulse_work(sol.impulse[i], sol.slip_before[i], sol.slip[i]);
+        }
+        self.max_contact_iterations = self.max_contact_iterations.max(sol.iterations);
+        if !sol.converged {
+            self.contact_cap_hit(sol.iterations);
+        }
+        self.slip = sol.slip;
+        self.last_contact_iterations = sol.iterations;
+        // The step's impulses as one impulse at the centre of mass and one
+        // angular impulse: rapier's `apply_impulse_at_point` three times, summed
+        // (the body never sleeps: nothing to wake).
+        let mut linear = caster_impulse;
+        let mut angular = (caster_point - body.com).perp_dot(caster_impulse);
+        for (c, j) in contacts.iter().zip(sol.impulse) {
+            let p = t * j[0] + n * j[1];
+            linear += p;
+            angular += (c.point - body.com).perp_dot(p);
+        }
+        let rb = &mut self.rw.world.bodies[self.rw.chassis];
+        rb.apply_impulse(linear, false);
+        rb.apply_torque_impulse(angular, false);
+        self.rw.step();
+        self.accel = (self.rw.world.bodies[self.rw.chassis].linvel() - v_start) / self.dt;
+        for i in 0..2 {
+            self.angle[i] += self.omega[i] * self.dt;
+        }
+        self.detect_collisions();
+        self.record_slip(sol.sliding);
+        self.k += 1;
+    }
+
+    fn pose(&self) -> Pose {
+        let p = self.rw.world.bodies[self.rw.chassis].position();
+        Pose::new(p.translation.x, p.translation.y, p.rotation.angle())
+    }
+
+    fn velocity(&self) -> [f64; 2] {
+        let rb = &self.rw.world.bodies[self.rw.chassis];
+        let v = rb.velocity_at_point(rb.position().translation);
+        [v.x, v.y]
+    }
+
+    fn odometry(&self) -> Option<Pose> {
+        Some(self.odometry.pose)
+    }
+
+    fn wheels(&self) -> Option<WheelSignals> {
+        Some(WheelSignals {
+            command: self.set,
+            speed: self.omega,
+            torque: self.torque,
+            voltage: self.voltage,
+            slip_longitudinal: [self.slip[0][0], self.slip[1][0]],
+            slip_lateral: [self.slip[0][1], self.slip[1][1]],
+            normal_load: self.loads.wheel,
+            caster_load: self.loads.caster,
+        })
+    }
+
+    fn drain_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    fn dynamic_summary(&self) -> Option<DynamicSummary> {
+        let frac = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        let e = &self.ledger;
+        let dke = self.kinetic_energy() - self.initial_kinetic;
+        Some(DynamicSummary {
+            max_lateral_slip_m_s: self.max_lateral_slip,
+            slip_time_fraction: frac(self.slip_steps, self.k),
+            wheel_saturation_fraction: frac(self.loop_saturated, self.loop_updates),
+            max_contact_iterations: self.max_contact_iterations,
+            contact_iteration_cap_hits: self.contact_cap_hits,
+            min_wheel_load_n: self.min_wheel_load,
+            motor_work_j: e.motor_work,
+            friction_loss_j: e.friction_loss,
+            caster_loss_j: e.caster_loss,
+            viscous_loss_j: e.viscous_loss,
+            kinetic_energy_change_j: dke,
+            energy_j: e.electrical,
+            energy_residual_j: e.motor_work
+                - e.friction_loss
+                - e.caster_loss
+                - e.viscous_loss
+                - dke,
+            collisions: self.collisions.clone(),
+        })
+    }
+}
+
+/// splitmix64: a tiny seeded generator for the twin's property tests.
+#[cfg(test)]
+pub(crate) mod test_rng {
+    pub struct Rng(pub u64);
+
+    impl Rng {
+        pub fn unit(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            (z ^ (z >> 31)) as f64 / u64::MAX as f64
+        }
+        pub fn range(&mut self, a: f64, b: f64) -> f64 {
+            a + (b - a) * self.unit()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rapier_mass_properties_are_the_assets() {
+        let robot = Robot::garcia();
+        let twin = Twin::new(&robot, &TwinEnv::default(), Pose::new(1.0, 2.0, 0.5)).unwrap();
+        let rb = &twin.rw.world.bodies[twin.rw.chassis];
+        assert!((rb.mass() - robot.inertia.mass).abs() < 1e-12);
+        let mp = rb.mass_properties();
+        assert!((mp.effective_world_inv_inertia - 1.0 / robot.inertia.yaw_inertia).abs() < 1e-9);
+        let com = rb.center_of_mass();
+        let (s, c) = 0.5f64.sin_cos();
+        let (cx, cy) = (robot.inertia.com_x, robot.inertia.com_y);
+        assert!((com.x - (1.0 + c * cx - s * cy)).abs() < 1e-12);
+        assert!((com.y - (2.0 + s * cx + c * cy)).abs() < 1e-12);
+        let p = twin.pose();
+        assert!((p.x - 1.0).abs() < 1e-12 && (p.y - 2.0).abs() < 1e-12);
+        assert!((p.psi - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn twin_can_move_between_threads() {
+        fn send<T: Send>() {}
+        send::<Twin>();
+        send::<BareRapier>();
+    }
+
+    /// The priming bodies and joints of the rapier world are gone before the
+    /// chassis exists: a twin driving into each kind of obstacle (arena
+    /// contacts included) moves exactly as one in an unprimed world.
+    #[test]
+    fn priming_leaves_the_motion_bit_for_bit() {
+        use crate::model::arena::Obstacle;
+        let robot = Robot::garcia();
+        let obstacles = [
+            Obstacle::Rectangle {
+                center: [0.6, 0.1],
+                size: [0.1, 2.0],
+                angle: 0.3,
+            },
+            Obstacle::Circle {
+                center: [0.7, 0.05],
+                radius: 0.2,
+            },
+        ];
+        for o in obstacles {
+            let env = TwinEnv {
+                arena: Arena {
+                    obstacles: vec![o.clone()],
+                },
+                ..TwinEnv::default()
+            };
+            let start = Pose::new(0.1, -0.05, 0.2);
+            let mut primed = Twin::with_velocity(&robot, &env, start, 0.2, 0.3).unwrap();
+            let mut plain = Twin::with_velocity(&robot, &env, start, 0.2, 0.3).unwrap();
+            plain.rw = RapierWorld::unprimed(&robot, &env, start).unwrap();
+            {
+                // The same initial motion in the unprimed world.
+                let (a, b) = (&primed.rw.world.bodies[primed.rw.chassis], plain.rw.chassis);
+                let (v, w) = (a.linvel(), a.angvel());
+                let rb = &mut plain.rw.world.bodies[b];
+                rb.set_linvel(v, true);
+                rb.set_angvel(w, true);
+            }
+            let cmd = PlantCommand {
+                v: 0.0,
+                omega: 0.0,
+                wheel_speeds: [9.0, 11.0],
+            };
+            primed.set_command(&cmd);
+            plain.set_command(&cmd);
+            for k in 0..3000 {
+                primed.step();
+                plain.step();
+                assert_eq!(primed.pose(), plain.pose(), "{o:?} step {k}");
+                assert_eq!(primed.velocity(), plain.velocity(), "{o:?} step {k}");
+            }
+            let s = primed.dynamic_summary().unwrap();
+            assert_eq!(s.collisions.len(), 1, "{o:?}: {:?}", s.collisions);
+            assert_eq!(s, plain.dynamic_summary().unwrap());
+        }
+    }
+
+    #[test]
+    fn at_rest_stays_at_rest() {
+        let robot = Robot::garcia();
+        let mut twin = Twin::new(&robot, &TwinEnv::default(), Pose::default()).unwrap();
+        for _ in 0..500 {
+            twin.step();
+        }
+        assert_eq!(twin.pose(), Pose::default());
+        assert_eq!(twin.velocity(), [0.0, 0.0]);
+    }
+}

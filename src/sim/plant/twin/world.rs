@@ -1,0 +1,208 @@
+//! The rapier world: the chassis as one dynamic body, the arena as static colliders.
+
+use anyhow::{Context, Result, bail};
+use rapier2d_f64::math::Vector;
+use rapier2d_f64::prelude::{
+    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, RevoluteJointBuilder,
+    RigidBodyBuilder, RigidBodyHandle,
+};
+
+use super::TwinEnv;
+use crate::model::arena::Obstacle;
+use crate::model::geometry::Pose;
+use crate::model::robot::Robot;
+
+/// Marks the chassis collider in `user_data`; obstacles carry their index.
+pub const CHASSIS_TAG: u128 = u128::MAX;
+
+/// The rapier side of the twin.
+pub struct RapierWorld {
+    pub world: PhysicsWorld,
+    pub chassis: RigidBodyHandle,
+    pub chassis_collider: ColliderHandle,
+}
+
+impl RapierWorld {
+    pub fn new(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Self> {
+        Self::build(robot, env, initial, true)
+    }
+
+    /// The same world without [`prime_joint_buffers`] (for the test that the
+    /// priming changes nothing).
+    #[cfg(test)]
+    pub fn unprimed(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Self> {
+        Self::build(robot, env, initial, false)
+    }
+
+    fn build(robot: &Robot, env: &TwinEnv, initial: Pose, prime: bool) -> Result<Self> {
+        if !initial.is_finite() {
+            bail!("initial pose must be finite, got {initial:?}");
+        }
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::ZERO;
+        world.integration_parameters.dt = env.physics_dt;
+        // Recycled contact pairs keep stale points (up to 5 cm off); the
+        // collision report needs the current distances.
+        world.integration_parameters.contact_recycling = false;
+        if prime {
+            prime_joint_buffers(&mut world);
+        }
+        let g = &robot.geometry;
+        let m = &robot.inertia;
+        // Body origin = P, the axle midpoint; the mass properties are set
+        // explicitly and the collider has zero density so it adds nothing.
+        let body = RigidBodyBuilder::dynamic()
+            .translation(Vector::new(initial.x, initial.y))
+            .rotation(initial.psi)
+            .linear_damping(0.0)
+            .angular_damping(0.0)
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(
+                Vector::new(m.com_x, m.com_y),
+                m.mass,
+                m.yaw_inertia,
+            ));
+        let centre_x = g.axle_to_nose - 0.5 * g.length;
+        let collider = ColliderBuilder::cuboid(0.5 * g.length, 0.5 * g.width)
+            .translation(Vector::new(centre_x, 0.0))
+            .density(0.0)
+            .user_data(CHASSIS_TAG);
+        let (chassis, chassis_collider) = world.insert(body, collider);
+        for (i, o) in env.arena.obstacles.iter().enumerate() {
+            let c = obstacle_collider(o)
+                .with_context(|| format!("arena.obstacles[{i}]"))?
+                .user_data(i as u128);
+            world.insert_collider(c, None);
+        }
+        // A zero-dt step only applies the user changes (mass properties, poses).
+        world.integration_parameters.dt = 0.0;
+        world.step();
+        world.integration_parameters.dt = env.physics_dt;
+        Ok(Self {
+            world,
+            chassis,
+            chassis_collider,
+        })
+    }
+
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+}
+
+/// Joints one colour must hold for rapier to lay it out in SIMD chunks
+/// (`JOINT_BATCH · LAYOUT_REF_WORKERS / 2` in rapier 0.36's staged solver).
+const PRIMING_JOINTS: usize = 64;
+
+/// Give rapier's joint buffers an allocation before the robot exists: one
+/// step of throw-away bodies pinned to a throw-away anchor, all removed again.
+///
+/// Why: rapier 0.36 lays its joints out anew on every step after a body was
+/// touched through its API (the twin touches the chassis every step to apply
+/// its impulses), joints or not, and clears four empty buffers with a
+/// zero-length `write_bytes` at their dangling address (in page 0); on the
+/// steps it keeps the layout it compares two empty joint lists, a zero-length
+/// `memcmp` at such addresses. glibc's AVX-512/EVEX `memset` and `memcmp` do
+/// a masked store or load there, and a masked-out access to an unmapped page
+/// costs about 150 ns on the project's AMD EPYC (fault suppression, against
+/// 1 ns at a mapped address): about 0.3 µs of a touched step, 0.13 µs of an
+/// untouched one. Once allocated the buffers keep their capacity (rapier
+/// clears, never frees them) and the same calls cost nothing. Without effect
+/// on the physics: every priming body and joint is gone before the chassis is
+/// inserted (test `priming_leaves_the_motion_bit_for_bit`).
+fn prime_joint_buffers(world: &mut PhysicsWorld) {
+    let anchor = world.insert_body(RigidBodyBuilder::fixed());
+    let unit = MassProperties::new(Vector::ZERO, 1.0, 1.0);
+    let bodies: Vec<RigidBodyHandle> = (0..PRIMING_JOINTS)
+        .map(|i| {
+            let b = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .translation(Vector::new(i as f64, 0.0))
+                    .additional_mass_properties(unit),
+            );
+            // Each pin has its own body: one colour, SIMD chunks.
+            world.insert_impulse_joint(anchor, b, RevoluteJointBuilder::new());
+            b
+        })
+        .collect();
+    // A second joint on one body takes another colour, too small for SIMD:
+    // the scalar buffers.
+    world.insert_impulse_joint(bodies[0], bodies[1], RevoluteJointBuilder::new());
+    world.step();
+    // Removing a body removes its joints.
+    for b in bodies {
+        world.remove_body(b);
+    }
+    world.remove_body(anchor);
+}
+
+fn obstacle_collider(o: &Obstacle) -> Result<ColliderBuilder> {
+    Ok(match o {
+        Obstacle::Rectangle {
+            center,
+            size,
+            angle,
+        } => ColliderBuilder::cuboid(0.5 * size[0], 0.5 * size[1])
+            .translation(Vector::new(center[0], center[1]))
+            .rotation(*angle),
+        Obstacle::Circle { center, radius } => {
+            ColliderBuilder::ball(*radius).translation(Vector::new(center[0], center[1]))
+        }
+        Obstacle::Polygon { points } => {
+            let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p[0], p[1])).collect();
+            ColliderBuilder::convex_polyline(pts)
+                .context("not a valid convex polygon (counter-clockwise, non-degenerate)")?
+        }
+    })
+}
+
+/// The same body and colliders as the twin, stepped by rapier alone (no wheel
+/// contacts, motors or inner loop): the baseline for the twin's step cost.
+pub struct BareRapier {
+    world: RapierWorld,
+    /// Touch the body mutably every step (see [`BareRapier::driven`]).
+    driven: bool,
+}
+
+impl BareRapier {
+    pub fn step(&mut self) {
+        if self.driven {
+            // What a body driven by impulses costs rapier: its bookkeeping of
+            // a body touched through the public API (no impulse here).
+            let rb = &mut self.world.world.bodies[self.world.chassis];
+            rb.apply_impulse(Vector::ZERO, false);
+        }
+        self.world.step();
+    }
+
+    /// The same world with the body coasting at forward speed `v` [m/s] and
+    /// yaw rate `omega` [rad/s] and, every step, accessed mutably as the twin
+    /// does to apply its impulses (rapier then re-checks the body: its
+    /// islands, colliders and solver caches). The twin's own cost is its step
+    /// over this one.
+    pub fn driven(mut self, v: f64, omega: f64) -> Self {
+        self.driven = true;
+        let w = &mut self.world;
+        let rb = &mut w.world.bodies[w.chassis];
+        let pos = *rb.position();
+        let heading = pos.rotation.transform_vector(Vector::X);
+        let linvel = heading * v + (rb.center_of_mass() - pos.translation).perp() * omega;
+        rb.set_linvel(linvel, true);
+        rb.set_angvel(omega, true);
+        self
+    }
+
+    pub fn pose(&self) -> Pose {
+        let b = &self.world.world.bodies[self.world.chassis];
+        let p = b.position();
+        Pose::new(p.translation.x, p.translation.y, p.rotation.angle())
+    }
+}
+
+/// Build the twin's rapier world (same body, colliders and `dt`) for stepping alone.
+pub fn bare_rapier_step_world(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<BareRapier> {
+    Ok(BareRapier {
+        world: RapierWorld::new(robot, env, initial)?,
+        driven: false,
+    })
+}

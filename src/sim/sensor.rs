@@ -1,0 +1,159 @@
+//! The absolute pose sensor of the paper's experiment (OptiTrack Flex 13):
+//! samples the true pose at its own rate, optionally late and noisy.
+
+use std::collections::VecDeque;
+
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use serde::Deserialize;
+
+use crate::model::clock::{Clock, Ticker};
+use crate::model::geometry::{Pose, wrap_angle};
+
+/// `[sensor]` in a scenario.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    /// Frame rate \[Hz\] (OptiTrack Flex 13: 120).
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// Latency between the pose and its measurement reaching the controller \[s\].
+    #[serde(default)]
+    pub latency: f64,
+    /// Standard deviation of the position noise on x and on y \[m\] (the paper's CPME).
+    #[serde(default)]
+    pub noise_xy: f64,
+    /// Standard deviation of the heading noise \[rad\].
+    #[serde(default)]
+    pub noise_psi: f64,
+}
+
+fn default_rate() -> f64 {
+    120.0
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: default_rate(),
+            latency: 0.0,
+            noise_xy: 0.0,
+            noise_psi: 0.0,
+        }
+    }
+}
+
+impl SensorConfig {
+    pub fn is_noisy(&self) -> bool {
+        self.noise_xy > 0.0 || self.noise_psi > 0.0
+    }
+}
+
+/// The sensor running on a physics clock.
+#[derive(Debug, Clone)]
+pub struct PoseSensor {
+    ticker: Ticker,
+    /// Latency in whole physics steps.
+    delay: usize,
+    /// True poses of the last `delay + 1` steps, newest last.
+    history: VecDeque<Pose>,
+    rng: ChaCha8Rng,
+    noise_xy: Option<Normal<f64>>,
+    noise_psi: Option<Normal<f64>>,
+}
+
+impl PoseSensor {
+    /// `cfg` must have been validated (rate ≤ physics rate, σ ≥ 0, latency ≥ 0).
+    pub fn new(cfg: &SensorConfig, clock: Clock, seed: u64) -> Result<Self, String> {
+        let ticker = Ticker::new(clock, cfg.rate_hz)?;
+        let delay = (cfg.latency / clock.dt()).round() as usize;
+        let normal = |s: f64| (s > 0.0).then(|| Normal::new(0.0, s).expect("σ > 0 is finite"));
+        Ok(Self {
+            ticker,
+            delay,
+            history: VecDeque::with_capacity(delay + 1),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            noise_xy: normal(cfg.noise_xy),
+            noise_psi: normal(cfg.noise_psi),
+        })
+    }
+
+    /// Feed the true pose of physics step k; returns a measurement if the
+    /// sensor fires on this step. Before `delay` steps of history exist the
+    /// oldest pose stands in (the robot has been at rest there).
+    pub fn on_step(&mut self, k: u64, truth: Pose) -> Option<Pose> {
+        if self.history.len() == self.delay + 1 {
+            self.history.pop_front();
+        }
+        self.history.push_back(truth);
+        if !self.ticker.fires(k) {
+            return None;
+        }
+        let p = self.history[0];
+        let mut noise = |d: &Option<Normal<f64>>| d.map_or(0.0, |d| d.sample(&mut self.rng));
+        let (nx, ny, npsi) = (
+            noise(&self.noise_xy),
+            noise(&self.noise_xy),
+            noise(&self.noise_psi),
+        );
+        Some(Pose::new(p.x + nx, p.y + ny, wrap_angle(p.psi + npsi)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn clock() -> Clock {
+        Clock::from_seconds(0.001).unwrap()
+    }
+
+    #[test]
+    fn latency_delays_by_whole_steps() {
+        let cfg = SensorConfig {
+            rate_hz: 1000.0,
+            latency: 0.030,
+            ..Default::default()
+        };
+        let mut s = PoseSensor::new(&cfg, clock(), 1).unwrap();
+        for k in 0..100u64 {
+            let m = s.on_step(k, Pose::new(k as f64, 0.0, 0.0)).unwrap();
+            assert_eq!(m.x, (k as f64 - 30.0).max(0.0));
+        }
+    }
+
+    #[test]
+    fn noise_has_the_requested_sigma_and_is_seeded() {
+        let cfg = SensorConfig {
+            rate_hz: 1000.0,
+            noise_xy: 0.0175,
+            ..Default::default()
+        };
+        let run = |seed| {
+            let mut s = PoseSensor::new(&cfg, clock(), seed).unwrap();
+            (0..20000u64)
+                .map(|k| s.on_step(k, Pose::default()).unwrap().x)
+                .collect::<Vec<_>>()
+        };
+        let a = run(7);
+        assert_eq!(a, run(7));
+        assert_ne!(a, run(8));
+        let var = a.iter().map(|x| x * x).sum::<f64>() / a.len() as f64;
+        assert!(
+            (var.sqrt() - 0.0175).abs() < 0.0175 * 0.03,
+            "σ = {}",
+            var.sqrt()
+        );
+    }
+
+    #[test]
+    fn fires_at_its_own_rate() {
+        let cfg = SensorConfig::default();
+        let mut s = PoseSensor::new(&cfg, clock(), 0).unwrap();
+        let n = (1..=1000u64)
+            .filter(|&k| s.on_step(k, Pose::default()).is_some())
+            .count();
+        assert_eq!(n, 120);
+    }
+}

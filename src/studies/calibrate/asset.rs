@@ -1,0 +1,84 @@
+//! The calibrated robot asset: the starting robot with the fitted values and
+//! their provenance `"calibrated: <logs>, <date>, ± <std>"`.
+
+use std::path::Path;
+
+use super::Calibration;
+use crate::model::robot::Robot;
+
+pub use crate::io::date::today;
+
+/// The provenance string of a fitted value.
+pub fn provenance(logs: &[String], date: &str, std: Option<f64>, unit: &str) -> String {
+    let std = std.map_or("unknown".into(), |s| format!("{s:.3e}"));
+    let unit = if unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {unit}")
+    };
+    format!("calibrated: {}, {date}, ± {std}{unit}", logs.join(" + "))
+}
+
+/// The calibrated asset as TOML text: `robot` (the model that was fitted)
+/// with the provenance of every identifiable asset parameter set.
+pub fn asset_toml(robot: &Robot, cal: &Calibration, date: &str) -> anyhow::Result<String> {
+    let mut robot = robot.clone();
+    for p in cal.parameters.iter().filter(|p| p.identifiable) {
+        let Some((section, key)) = p.key.split_once('.') else {
+            continue;
+        };
+        let prov = provenance(&cal.logs, date, p.std, &p.unit);
+        let table = match section {
+            "geometry" => &mut robot.geometry.provenance,
+            "inertia" => &mut robot.inertia.provenance,
+            "wheels" => &mut robot.wheels.provenance,
+            "motor" => &mut robot.motor.provenance,
+            "wheel_speed_loop" => &mut robot.wheel_speed_loop.provenance,
+            // Scenario keys (latency, friction) are not part of the asset.
+            _ => continue,
+        };
+        table.insert(key.to_string(), prov);
+    }
+    robot
+        .validate()
+        .map_err(|e| anyhow::anyhow!("the calibrated asset is not valid: {e}"))?;
+    let body = toml::to_string_pretty(&robot)?;
+    Ok(format!(
+        "# Calibrated by garcia-twin calibrate on {date} from {}.\n\
+         # Fitted values carry a \"calibrated: …\" provenance with their standard deviation.\n{body}",
+        cal.logs.join(", ")
+    ))
+}
+
+/// Write the calibrated asset atomically and check that it loads back.
+pub fn write_asset(path: &Path, robot: &Robot, cal: &Calibration) -> anyhow::Result<()> {
+    stage_asset(path, robot, cal)?.commit()
+}
+
+/// [`write_asset`] up to the rename (see [`crate::io::atomic_file::Staged`]).
+pub fn stage_asset(
+    path: &Path,
+    robot: &Robot,
+    cal: &Calibration,
+) -> anyhow::Result<crate::io::atomic_file::Staged> {
+    let text = asset_toml(robot, cal, &today())?;
+    Robot::from_toml(path, &text)
+        .map_err(|e| anyhow::anyhow!("the calibrated asset does not read back: {e}"))?;
+    crate::io::atomic_file::stage(path, text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn provenance_reads() {
+        let p = provenance(
+            &["a.csv".into(), "b".into()],
+            "2026-01-02",
+            Some(1.5e-4),
+            "m",
+        );
+        assert_eq!(p, "calibrated: a.csv + b, 2026-01-02, ± 1.500e-4 m");
+    }
+}
