@@ -3,11 +3,11 @@
 
 use std::sync::Arc;
 
-use garcia_twin::controller::{
+use garcia_twin::model::reference_path::Domain;
+use garcia_twin::sim::controller::{
     self, Command, ControlError, ControlInput, ControlOutput, Controller,
 };
-use garcia_twin::path::Domain;
-use garcia_twin::scenario::Scenario;
+use garcia_twin::sim::scenario::Scenario;
 use nalgebra::Vector2;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -32,7 +32,7 @@ impl PyPath {
         Self { scenario, reach }
     }
 
-    fn eval(&self, theta: f64) -> PyResult<garcia_twin::path::PathPoint> {
+    fn eval(&self, theta: f64) -> PyResult<garcia_twin::model::reference_path::PathPoint> {
         if !theta.is_finite() {
             return Err(PyValueError::new_err(format!(
                 "θ must be a finite number, got {theta}"
@@ -153,7 +153,8 @@ pub(crate) fn parse_command(v: &Bound<'_, PyAny>, who: &str) -> PyResult<Command
         Ok((v, omega)) => Ok(Command::Twist { v, omega }),
         Err(_) => Err(PyTypeError::new_err(format!(
             "{who} must be (v, omega) in m/s and rad/s, or garcia_twin.Wheels(left, right) in rad/s; got {}",
-            v.repr().map_or_else(|_| "a value".into(), |r| r.to_string())
+            v.repr()
+                .map_or_else(|_| "a value".into(), |r| r.to_string())
         ))),
     }
 }

@@ -3,8 +3,8 @@
 use std::path::{Path, PathBuf};
 
 use garcia_twin::error::ConfigError;
-use garcia_twin::registry::{self, Home};
-use garcia_twin::scenario::Scenario;
+use garcia_twin::model::registry::{self, Home};
+use garcia_twin::sim::scenario::Scenario;
 
 /// The parsed file and where it came from (its robot asset is found from it).
 #[derive(Debug, Clone)]
@@ -49,8 +49,7 @@ impl Document {
     /// `Err(message)` for a key no scenario has.
     pub fn check_key(&self, key: &str) -> Result<(), String> {
         let bare = registry::strip_indices(key);
-        if registry::find(key).is_some() || registry::OTHER_SCENARIO_KEYS.contains(&bare.as_str())
-        {
+        if registry::find(key).is_some() || registry::OTHER_SCENARIO_KEYS.contains(&bare.as_str()) {
             Ok(())
         } else {
             Err(crate::scenario::unknown_key_message(key))

@@ -4,11 +4,11 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use garcia_twin::experiment::{self, RunReport};
-use garcia_twin::metrics::DEFAULT_SETTLE_TOL;
-use garcia_twin::scenario::{ControlRate, Scenario};
+use garcia_twin::sim::experiment::{self, RunReport};
+use garcia_twin::sim::metrics::DEFAULT_SETTLE_TOL;
+use garcia_twin::sim::scenario::{ControlRate, Scenario};
+use garcia_twin::sim::trace::{Event, Sample};
 use garcia_twin::sim::{self, Model, Observer, RunOptions, SimError};
-use garcia_twin::trace::{Event, Sample};
 use numpy::PyArray1;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -31,11 +31,7 @@ pub struct RunResult {
 }
 
 impl RunResult {
-    pub(crate) fn new(
-        sc: &Scenario,
-        report: &RunReport,
-        recording: Option<PathBuf>,
-    ) -> Self {
+    pub(crate) fn new(sc: &Scenario, report: &RunReport, recording: Option<PathBuf>) -> Self {
         let json = experiment::summary_json(sc, report, recording.as_deref());
         Self {
             summary_json: serde_json::to_string(&json).expect("a summary serialises"),
@@ -48,13 +44,13 @@ impl RunResult {
 
 /// The `--csv` columns of `samples`, by name.
 pub(crate) fn trace_columns(samples: &[Sample]) -> Vec<(&'static str, Vec<f64>)> {
-    let names = garcia_twin::csv::COLUMNS;
+    let names = garcia_twin::io::trace_csv::COLUMNS;
     let mut cols: Vec<(&'static str, Vec<f64>)> = names
         .iter()
         .map(|n| (*n, Vec::with_capacity(samples.len())))
         .collect();
     for s in samples {
-        for (c, x) in cols.iter_mut().zip(garcia_twin::csv::row(s)) {
+        for (c, x) in cols.iter_mut().zip(garcia_twin::io::trace_csv::row(s)) {
             c.1.push(x);
         }
     }
@@ -81,7 +77,8 @@ impl RunResult {
     /// (`real_time_factor` is this run's own wall-clock figure).
     #[getter]
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        py.import("json")?.call_method1("loads", (&self.summary_json,))
+        py.import("json")?
+            .call_method1("loads", (&self.summary_json,))
     }
 
     /// The trace: the `--csv` column names (`t`, `x`, `y`, `psi`, `theta`,
@@ -212,9 +209,9 @@ pub fn run(
     let mut recorder = match &record {
         None => None,
         Some(f) => Some(
-            garcia_twin::record::Recorder::create(
-                &garcia_twin::record::scenario_meta(&sc, model),
-                &[garcia_twin::record::Sink::File(f.clone())],
+            garcia_twin::io::rrd::Recorder::create(
+                &garcia_twin::io::rrd::scenario_meta(&sc, model),
+                &[garcia_twin::io::rrd::Sink::File(f.clone())],
             )
             .map_err(|e| PyOSError::new_err(format!("cannot record to {}: {e:#}", f.display())))?,
         ),
@@ -247,10 +244,9 @@ pub fn run(
     });
     // The recording is closed, with its footer, on every way out.
     if let Some(mut rec) = recorder {
-        garcia_twin::record::log_outcome(&mut rec, &report, &res);
-        rec.finish().map_err(|e| {
-            PyOSError::new_err(format!("cannot finish the recording: {e:#}"))
-        })?;
+        garcia_twin::io::rrd::log_outcome(&mut rec, &report, &res);
+        rec.finish()
+            .map_err(|e| PyOSError::new_err(format!("cannot finish the recording: {e:#}")))?;
     }
     let result = RunResult::new(&sc, &report, record);
     if let Some(e) = ctrl.and_then(|c| c.error) {
@@ -275,7 +271,9 @@ pub(crate) fn simulation_error(
     let err = SimulationError::new_err(format!("scenario {}: {e}", sc.source.display()));
     let value = err.value(py);
     let partial = match result {
-        Some(r) => Py::new(py, r).map(|r| r.into_any()).unwrap_or_else(|_| py.None()),
+        Some(r) => Py::new(py, r)
+            .map(|r| r.into_any())
+            .unwrap_or_else(|_| py.None()),
         None => py.None(),
     };
     // Best effort: an attribute on the exception instance.

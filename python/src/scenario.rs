@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use garcia_twin::registry::{self, Home, Param};
-use garcia_twin::scenario::Scenario;
+use garcia_twin::model::registry::{self, Home, Param};
+use garcia_twin::sim::scenario::Scenario;
 use pyo3::exceptions::{PyFileNotFoundError, PyKeyError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -35,8 +35,8 @@ impl PyScenario {
 pub(crate) fn warn_all(py: Python<'_>, sc: &Scenario) -> PyResult<()> {
     let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
     for w in sc.warnings() {
-        let msg = std::ffi::CString::new(w.to_string().replace('\0', " "))
-            .expect("NULs were replaced");
+        let msg =
+            std::ffi::CString::new(w.to_string().replace('\0', " ")).expect("NULs were replaced");
         PyErr::warn(py, category.as_any(), &msg, 2)?;
     }
     Ok(())
@@ -88,8 +88,8 @@ impl PyScenario {
     #[getter]
     fn control_rate(&self) -> Option<f64> {
         match self.compiled.control_rate {
-            garcia_twin::scenario::ControlRate::Hz(hz) => Some(hz),
-            garcia_twin::scenario::ControlRate::Continuous => None,
+            garcia_twin::sim::scenario::ControlRate::Hz(hz) => Some(hz),
+            garcia_twin::sim::scenario::ControlRate::Continuous => None,
         }
     }
 
@@ -236,7 +236,7 @@ fn describe_param(d: &Bound<'_, PyDict>, p: &Param) -> PyResult<()> {
 pub(crate) fn unknown_key_message(key: &str) -> String {
     let mut all: Vec<&str> = registry::PARAMS.iter().map(|p| p.key).collect();
     all.extend(registry::OTHER_SCENARIO_KEYS.iter().copied());
-    let near = garcia_twin::sweep::close_to(&registry::strip_indices(key), &all);
+    let near = garcia_twin::studies::sweep::close_to(&registry::strip_indices(key), &all);
     match near.as_slice() {
         [] => format!("unknown key `{key}` (scenario.keys() lists them)"),
         [one] => format!("unknown key `{key}`; did you mean `{one}`?"),
@@ -268,10 +268,18 @@ pub(crate) fn py_to_toml(v: &Bound<'_, PyAny>) -> Result<toml::Value, String> {
         return Ok(toml::Value::String(s.to_string()));
     }
     if let Ok(l) = v.cast::<PyList>() {
-        return l.iter().map(|x| py_to_toml(&x)).collect::<Result<_, _>>().map(toml::Value::Array);
+        return l
+            .iter()
+            .map(|x| py_to_toml(&x))
+            .collect::<Result<_, _>>()
+            .map(toml::Value::Array);
     }
     if let Ok(t) = v.cast::<PyTuple>() {
-        return t.iter().map(|x| py_to_toml(&x)).collect::<Result<_, _>>().map(toml::Value::Array);
+        return t
+            .iter()
+            .map(|x| py_to_toml(&x))
+            .collect::<Result<_, _>>()
+            .map(toml::Value::Array);
     }
     // numpy scalars and other numbers.
     if let Ok(x) = v.extract::<f64>() {
@@ -279,7 +287,9 @@ pub(crate) fn py_to_toml(v: &Bound<'_, PyAny>) -> Result<toml::Value, String> {
     }
     Err(format!(
         "must be a number, text, true or false, or a list of them; got a {}",
-        v.get_type().name().map_or_else(|_| "value".to_string(), |n| n.to_string())
+        v.get_type()
+            .name()
+            .map_or_else(|_| "value".to_string(), |n| n.to_string())
     ))
 }
 

@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use garcia_twin::controller::ControlOutput;
-use garcia_twin::scenario::{ControlRate, Scenario};
+use garcia_twin::sim::controller::ControlOutput;
+use garcia_twin::sim::scenario::{ControlRate, Scenario};
 use garcia_twin::sim::{AnyPlant, CommandShaper, LoopState, Model, Observer, SimError, Trace};
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -62,12 +62,9 @@ impl Episode {
         };
         // Step 0 always fires; a loop that stood elsewhere would advance here.
         if !ep.state.at_update() {
-            let running = ep.state.advance(
-                ep.plant.as_plant_mut(),
-                &mut |_| {},
-                None,
-                &mut ep.trace,
-            )?;
+            let running =
+                ep.state
+                    .advance(ep.plant.as_plant_mut(), &mut |_| {}, None, &mut ep.trace)?;
             debug_assert!(running);
         }
         Ok(ep)
@@ -98,8 +95,8 @@ impl Episode {
 pub(crate) struct Discard;
 
 impl Observer for Discard {
-    fn sample(&mut self, _: &garcia_twin::trace::Sample) {}
-    fn event(&mut self, _: &garcia_twin::trace::Event) {}
+    fn sample(&mut self, _: &garcia_twin::sim::trace::Sample) {}
+    fn event(&mut self, _: &garcia_twin::sim::trace::Event) {}
 }
 
 /// The control rate a stepped run uses.
@@ -155,10 +152,7 @@ impl PySim {
         match plant.wheels() {
             Some(w) => {
                 d.set_item("wheel_speeds", (w.speed[0], w.speed[1]))?;
-                d.set_item(
-                    "loads",
-                    (w.normal_load[0], w.normal_load[1], w.caster_load),
-                )?;
+                d.set_item("loads", (w.normal_load[0], w.normal_load[1], w.caster_load))?;
             }
             None => {
                 d.set_item("wheel_speeds", py.None())?;
@@ -174,7 +168,12 @@ impl PySim {
 impl PySim {
     #[new]
     #[pyo3(signature = (scenario, model="dynamic", seed=None))]
-    fn new(py: Python<'_>, scenario: &PyScenario, model: &str, seed: Option<u64>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        scenario: &PyScenario,
+        model: &str,
+        seed: Option<u64>,
+    ) -> PyResult<Self> {
         let model = crate::parse_model(model)?;
         let sc = scenario.model();
         let rate_hz = stepping_rate(&sc)?;
@@ -257,7 +256,10 @@ impl PySim {
                 "this snapshot was taken from another Sim",
             ));
         }
-        self.ep = snap.ep.try_clone().expect("a snapshot's state was copied once");
+        self.ep = snap
+            .ep
+            .try_clone()
+            .expect("a snapshot's state was copied once");
         Ok(())
     }
 
@@ -331,12 +333,12 @@ impl PySim {
 
     /// Write the run so far to an `.rrd` file, with the command line's blueprint.
     fn record(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        let meta = garcia_twin::record::scenario_meta(&self.sc, self.model);
+        let meta = garcia_twin::io::rrd::scenario_meta(&self.sc, self.model);
         let trace = &self.ep.trace;
         py.detach(|| {
-            let mut rec = garcia_twin::record::Recorder::create(
+            let mut rec = garcia_twin::io::rrd::Recorder::create(
                 &meta,
-                &[garcia_twin::record::Sink::File(path.clone())],
+                &[garcia_twin::io::rrd::Sink::File(path.clone())],
             )?;
             // Rows and events in time order, as a run feeds them.
             let mut events = trace.events.iter().peekable();
