@@ -26,6 +26,7 @@ from ._native import (
     Wheels,
     __version__,
     describe_key,
+    inspect_recording,
     registry_keys,
     run,
 )
@@ -40,6 +41,7 @@ __all__ = [
     "Wheels",
     "__version__",
     "describe_key",
+    "inspect_recording",
     "registry_keys",
     "run",
 ]

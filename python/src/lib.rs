@@ -31,6 +31,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<stepping::PySim>()?;
     m.add_class::<stepping::Snapshot>()?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(run::inspect_recording, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::registry_keys, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::describe_key, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;

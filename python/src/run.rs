@@ -8,7 +8,7 @@ use garcia_twin::sim::experiment::{self, RunReport};
 use garcia_twin::sim::metrics::DEFAULT_SETTLE_TOL;
 use garcia_twin::sim::scenario::{ControlRate, Scenario};
 use garcia_twin::sim::trace::{Event, Sample};
-use garcia_twin::sim::{self, Model, Observer, RunOptions, SimError};
+use garcia_twin::sim::{Model, Observer, RunOptions, SimError};
 use numpy::PyArray1;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -304,5 +304,27 @@ pub(crate) fn run_info<'py>(
     let p = sc.initial_pose;
     d.set_item("initial_pose", (p.x, p.y, p.psi))?;
     d.set_item("initial_theta", sc.initial_state.theta)?;
+    Ok(d)
+}
+
+/// What an `.rrd` file holds: whether it was closed (`has_footer`, its CRC
+/// checked), whether its blueprint travels with it, its application and
+/// recording ids, and the rows per entity on the `sim_time` timeline.
+#[pyfunction]
+pub fn inspect_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let s = py
+        .detach(|| garcia_twin::io::rrd::read_back(&path))
+        .map_err(|e| PyOSError::new_err(format!("{}: {e:#}", path.display())))?;
+    let d = PyDict::new(py);
+    d.set_item("application_id", &s.application_id)?;
+    d.set_item("recording_id", &s.recording_id)?;
+    d.set_item("has_footer", s.has_footer)?;
+    d.set_item("has_blueprint", s.has_blueprint)?;
+    d.set_item("entities", s.entity_paths.iter().collect::<Vec<_>>())?;
+    let rows = PyDict::new(py);
+    for (k, v) in &s.rows {
+        rows.set_item(k, v)?;
+    }
+    d.set_item("rows", rows)?;
     Ok(d)
 }

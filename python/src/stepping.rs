@@ -46,7 +46,7 @@ impl Episode {
         seed: u64,
         keep_trace: bool,
     ) -> Result<Self, SimError> {
-        let mut plant = AnyPlant::new(sc, model)?;
+        let plant = AnyPlant::new(sc, model)?;
         let mut state = LoopState::start(sc, rate_hz, seed, None)?;
         let mut trace = Trace::default();
         if !keep_trace {

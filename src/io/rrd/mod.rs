@@ -589,10 +589,10 @@ pub fn scenario_meta(sc: &crate::sim::scenario::Scenario, model: crate::sim::Mod
 /// The settling time and the end of the run, as log entries.
 pub fn log_outcome(
     rec: &mut Recorder,
-    r: &crate::experiment::RunReport,
+    r: &crate::sim::experiment::RunReport,
     res: &Result<(), crate::sim::SimError>,
 ) {
-    use crate::trace::{Event, EventKind};
+    use crate::sim::trace::{Event, EventKind};
     let s = &r.summary;
     if let Some(t) = s.settling_time_s {
         rec.event(&Event {

@@ -1,0 +1,79 @@
+"""Scenario: load, keys, get/set through the registry, errors in the command line's words."""
+
+import math
+import warnings
+
+import pytest
+
+import garcia_twin as gt
+from conftest import PAPER, ROOT
+
+
+def test_keys_describe_and_get(paper):
+    keys = paper.keys()
+    assert "physics.friction" in keys and "controller.gains.k1" in keys
+    d = paper.describe("physics.friction")
+    assert d["unit"] == "" or isinstance(d["unit"], str)
+    assert d["home"] == "scenario" and d["doc"]
+    assert d["min"] <= 0.8 <= d["max"]
+    assert paper.get("duration") == pytest.approx(paper.duration)
+
+
+def test_set_changes_the_run(paper):
+    sc = paper.copy()
+    sc.set("duration", 5.0)
+    assert sc.duration == 5.0 and paper.duration != 5.0
+    r = gt.run(sc, model="kinematic")
+    assert r.trace["t"][-1] == pytest.approx(5.0)
+
+
+def test_to_toml_round_trips(paper, tmp_path):
+    sc = paper.copy()
+    sc.set("controller.gains.k1", 2.5)
+    f = ROOT / "scenarios" / "_py_round_trip.toml"
+    try:
+        f.write_text(sc.to_toml())
+        again = gt.Scenario.load(f)
+        assert again.get("controller.gains.k1") == 2.5
+        a = gt.run(sc, model="kinematic").summary
+        b = gt.run(again, model="kinematic").summary
+        for k in set(a) - {"real_time_factor", "recording", "scenario"}:
+            assert a[k] == b[k], k
+    finally:
+        f.unlink(missing_ok=True)
+
+
+def test_unknown_key_names_the_nearest(paper):
+    with pytest.raises(KeyError, match="physics.friction"):
+        paper.set("physics.frcition", 0.5)
+    with pytest.raises(KeyError, match="physics.friction"):
+        paper.get("Physics.Friction")
+
+
+@pytest.mark.parametrize(
+    "key,value,words",
+    [
+        ("physics.friction", float("nan"), "finite"),
+        ("physics.friction", "sticky", "number"),
+        ("robot.mass", -1.0, "robot.mass"),
+        ("duration", 1e308, "duration"),
+    ],
+)
+def test_bad_values_raise_value_error_naming_file_and_key(paper, key, value, words):
+    before = paper.to_toml()
+    with pytest.raises(ValueError) as e:
+        paper.set(key, value)
+    msg = str(e.value)
+    assert "paper_table1.toml" in msg and words in msg, msg
+    assert "f64" not in msg and "u64" not in msg
+    assert paper.to_toml() == before
+
+
+def test_plausibility_warnings_go_through_warnings(paper):
+    with pytest.warns(UserWarning, match="physics.friction"):
+        paper.set("physics.friction", 5.0)
+
+
+def test_missing_file():
+    with pytest.raises(FileNotFoundError, match="nope.toml"):
+        gt.Scenario.load("nope.toml")
