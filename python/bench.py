@@ -15,7 +15,11 @@ import subprocess
 import sys
 import time
 
-import garcia_twin as gt
+# The installed package, not the source folder beside this script (which has
+# no compiled extension): drop the script's own directory from the path.
+sys.path = [p for p in sys.path if pathlib.Path(p or ".").resolve() != pathlib.Path(__file__).resolve().parent]
+
+import garcia_twin as gt  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper_table1.toml"

@@ -76,8 +76,11 @@ impl PyPath {
         Ok(q.c() / q.s())
     }
 
-    /// θ of the point of the path closest to (x, y): a global search near
-    /// `near` (default: the scenario's initial θ), as the built-in laws' own.
+    /// θ of the point of the path closest to (x, y). With `near` (the last
+    /// θ found, as a tracking law keeps it), the local minimum followed from
+    /// there (Newton; a global search if that minimum has vanished), which is
+    /// cheap; without it, a global search over the whole path (one period of
+    /// a closed path), which samples the path and costs far more per call.
     #[pyo3(signature = (x, y, near=None))]
     fn closest(&self, x: f64, y: f64, near: Option<f64>) -> PyResult<f64> {
         if !(x.is_finite() && y.is_finite()) {
@@ -85,13 +88,22 @@ impl PyPath {
                 "closest: (x, y) must be finite, got ({x}, {y})"
             )));
         }
-        let near = near.unwrap_or(self.scenario.initial_state.theta);
-        Ok(controller::closest::global(
-            self.scenario.path.as_ref(),
-            Vector2::new(x, y),
-            near,
-            self.reach,
-        ))
+        let path = self.scenario.path.as_ref();
+        let p = Vector2::new(x, y);
+        Ok(match near {
+            Some(th) if th.is_finite() => controller::closest::track(path, p, th, self.reach).0,
+            Some(th) => {
+                return Err(PyValueError::new_err(format!(
+                    "closest: `near` must be a finite θ, got {th}"
+                )));
+            }
+            None => controller::closest::global(
+                path,
+                p,
+                self.scenario.initial_state.theta,
+                self.reach,
+            ),
+        })
     }
 
     /// The desired speed along the path at time t: (v_d, dv_d/dt) [m/s, m/s²].
