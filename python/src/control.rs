@@ -97,12 +97,9 @@ impl PyPath {
                     "closest: `near` must be a finite θ, got {th}"
                 )));
             }
-            None => controller::closest::global(
-                path,
-                p,
-                self.scenario.initial_state.theta,
-                self.reach,
-            ),
+            None => {
+                controller::closest::global(path, p, self.scenario.initial_state.theta, self.reach)
+            }
         })
     }
 
