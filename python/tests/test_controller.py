@@ -111,7 +111,8 @@ def test_nan_and_wrong_shapes_are_refused(tmp_path):
     assert e.value.result is not None
     assert gt.inspect_recording(tmp_path / "n.rrd")["has_footer"]
     with pytest.raises(TypeError, match=r"\(v, omega\)"):
-        gt.run(sc, controller=lambda t, p, path: (1.0, 2.0, 3.0))
+        gt.run(sc, controller=lambda t, p, path: (1.0, 2.0, 3.0), record=str(tmp_path / "s.rrd"))
+    assert gt.inspect_recording(tmp_path / "s.rrd")["has_footer"]
     with pytest.raises(TypeError, match="callable"):
         gt.run(sc, controller=42)
 
