@@ -1,5 +1,17 @@
 //! garcia-twin: a digital twin of the Acroname Garcia (2,0) robot and of the
 //! maneuvering controller of Reyes-Báez, Rodríguez-Cortés and Velasco-Villa.
+//!
+//! The modules are layers, lowest first; each imports only from its own layer
+//! and those below it (`tests/layers.rs` checks it, and that the imports form
+//! no cycle):
+//!
+//! - base: [`error`] and [`interrupt`];
+//! - [`model`]: the robot, its world, the reference path and profile, the
+//!   parameter registry, the clock, open-loop commands;
+//! - [`sim`]: plants, controllers, sensor, scenario, the loops, traces, metrics;
+//! - [`io`]: recordings, robot logs, CSV, figures, generated tables, files;
+//! - [`studies`]: validation, comparison, sweeps, replay, calibration;
+//! - [`cli`]: the command line, which only parses, calls and prints.
 
 pub mod error;
 pub mod interrupt;

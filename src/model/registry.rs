@@ -1189,28 +1189,6 @@ mod tests {
         assert!(ticks.refuse(2.5).unwrap().contains("whole number"));
     }
 
-    /// The table in docs/scenarios.md is the registry's; with
-    /// `GARCIA_TWIN_UPDATE_DOCS=1` the test rewrites it instead.
-    #[test]
-    fn the_docs_table_of_ranges_is_the_registry() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/scenarios.md");
-        let text = std::fs::read_to_string(&path).unwrap();
-        let table = markdown_table();
-        if std::env::var_os("GARCIA_TWIN_UPDATE_DOCS").is_some() {
-            let new = crate::io::markdown::replace_between(&text, TABLE_BEGIN, TABLE_END, &table)
-                .unwrap();
-            crate::io::atomic_file::write(&path, new.as_bytes()).unwrap();
-            return;
-        }
-        let current = crate::io::markdown::between(&text, TABLE_BEGIN, TABLE_END).unwrap();
-        assert_eq!(
-            current,
-            table.trim(),
-            "docs/scenarios.md: the table of ranges is stale; \
-             GARCIA_TWIN_UPDATE_DOCS=1 cargo test --release --lib registry rewrites it"
-        );
-    }
-
     #[test]
     fn indices_are_dropped_to_find_a_key() {
         assert_eq!(

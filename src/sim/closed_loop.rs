@@ -126,43 +126,9 @@ pub struct RunEnd {
     pub dynamic: Option<DynamicSummary>,
 }
 
-/// Run `scenario` on `model`, feeding `obs`.
-pub fn run(
-    scenario: &Scenario,
-    model: Model,
-    opts: RunOptions<'_>,
-    obs: &mut dyn Observer,
-) -> Result<RunEnd, SimError> {
-    if let Some(schedule) = &scenario.commands {
-        let (mut plant, name) = sampled_plant(scenario, model)?;
-        return crate::sim::open_loop::run_scenario(
-            scenario,
-            schedule,
-            plant.as_mut(),
-            name,
-            opts,
-            obs,
-        );
-    }
-    let hz = match (model, scenario.control_rate) {
-        (Model::Kinematic, ControlRate::Continuous) => {
-            return run_continuous(scenario, scenario.clock(), opts, obs);
-        }
-        (Model::Dynamic, ControlRate::Continuous) => {
-            return Err(SimError::Setup(
-                "continuous control runs only on the kinematic plant; give the twin a rate in Hz"
-                    .into(),
-            ));
-        }
-        (_, ControlRate::Hz(hz)) => hz,
-    };
-    let (mut plant, name) = sampled_plant(scenario, model)?;
-    run_sampled(scenario, plant.as_mut(), name, hz, opts, obs)
-}
-
 /// The plant `model` names, built for the sampled loop at the scenario's
 /// start, and the name the start event gives it.
-fn sampled_plant(
+pub(super) fn sampled_plant(
     scenario: &Scenario,
     model: Model,
 ) -> Result<(Box<dyn Plant>, &'static str), SimError> {

@@ -4,8 +4,11 @@
 //! produces and the metrics computed from it. It imports the model and base
 //! layers only.
 //!
-//! The closed loop's types and entry points are re-exported here
-//! (`sim::run`, `sim::RunOptions`, `sim::Observer`, …).
+//! [`run`] runs a scenario on a plant, open or closed loop as the scenario
+//! says. The closed loop's types and entry points are re-exported here
+//! (`sim::RunOptions`, `sim::Observer`, …) for users of the library; the
+//! crate's own modules import them from `sim::closed_loop`, where they are
+//! defined, so that the module graph has no cycle through this file.
 
 pub mod closed_loop;
 pub mod controller;
@@ -18,6 +21,39 @@ pub mod sensor;
 pub mod trace;
 
 pub use closed_loop::{
-    CommandSource, Model, Observer, RunEnd, RunOptions, SimError, Tee, Trace, Update, run,
+    CommandSource, Model, Observer, RunEnd, RunOptions, SimError, Tee, Trace, Update,
     run_continuous, run_controller, run_driven, run_sampled,
 };
+
+use closed_loop::sampled_plant;
+use scenario::{ControlRate, Scenario};
+
+// The entry point sits above both loops: a scenario with `[commands]` runs
+// open loop (`open_loop` drives `closed_loop::run_driven` with its schedule),
+// any other closes the loop, so neither loop module imports the other's caller.
+/// Run `scenario` on `model`, feeding `obs`.
+pub fn run(
+    scenario: &Scenario,
+    model: Model,
+    opts: RunOptions<'_>,
+    obs: &mut dyn Observer,
+) -> Result<RunEnd, SimError> {
+    if let Some(schedule) = &scenario.commands {
+        let (mut plant, name) = sampled_plant(scenario, model)?;
+        return open_loop::run_scenario(scenario, schedule, plant.as_mut(), name, opts, obs);
+    }
+    let hz = match (model, scenario.control_rate) {
+        (Model::Kinematic, ControlRate::Continuous) => {
+            return run_continuous(scenario, scenario.clock(), opts, obs);
+        }
+        (Model::Dynamic, ControlRate::Continuous) => {
+            return Err(SimError::Setup(
+                "continuous control runs only on the kinematic plant; give the twin a rate in Hz"
+                    .into(),
+            ));
+        }
+        (_, ControlRate::Hz(hz)) => hz,
+    };
+    let (mut plant, name) = sampled_plant(scenario, model)?;
+    run_sampled(scenario, plant.as_mut(), name, hz, opts, obs)
+}

@@ -8,17 +8,17 @@ use std::sync::Arc;
 use serde::Deserialize;
 
 use crate::error::{Checker, ConfigError, ConfigWarning, parse_toml};
-use crate::io::run_log::LogSpec;
 use crate::model::arena::ArenaTable;
 use crate::model::clock::{Clock, Ticker};
+use crate::model::commands::CommandSchedule;
 use crate::model::geometry::Pose;
 use crate::model::reference_path::{Path, PathSpec};
 use crate::model::robot::Robot;
+use crate::model::run_log_spec::LogSpec;
 use crate::model::speed_profile::SpeedProfile;
 use crate::sim::controller::{
     ControllerKind, ControllerState, Gains, Law, LawConfig, kanayama, pure_pursuit, samson,
 };
-use crate::sim::open_loop::CommandSchedule;
 use crate::sim::plant::twin::{ContactModel, TwinEnv};
 use crate::sim::sensor::SensorConfig;
 
