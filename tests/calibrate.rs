@@ -354,7 +354,7 @@ fn the_start_up_write_check_does_not_touch_the_final_name() {
     let link = dir.join("cal.toml");
     let _ = std::fs::remove_file(&link);
     std::os::unix::fs::symlink(&target, &link).unwrap();
-    garcia_twin::cli::check_writable(&link).unwrap();
+    garcia_twin::io::atomic_file::check_writable(&link).unwrap();
     assert!(
         std::fs::symlink_metadata(&link).is_ok_and(|m| m.file_type().is_symlink()),
         "the link under the final name was removed"
@@ -366,14 +366,14 @@ fn the_start_up_write_check_does_not_touch_the_final_name() {
     assert_eq!(temporaries(&dir), Vec::<String>::new());
     // Missing directories are created; nothing is left in them.
     let fresh = dir.join("new/sub/cal.toml");
-    garcia_twin::cli::check_writable(&fresh).unwrap();
+    garcia_twin::io::atomic_file::check_writable(&fresh).unwrap();
     assert_eq!(file_names(&dir.join("new/sub")), Vec::<String>::new());
     // An existing file keeps its content.
     std::fs::write(&fresh, "old").unwrap();
-    garcia_twin::cli::check_writable(&fresh).unwrap();
+    garcia_twin::io::atomic_file::check_writable(&fresh).unwrap();
     assert_eq!(std::fs::read_to_string(&fresh).unwrap(), "old");
     // A directory is refused.
-    assert!(garcia_twin::cli::check_writable(&dir).is_err());
+    assert!(garcia_twin::io::atomic_file::check_writable(&dir).is_err());
 }
 
 #[test]

@@ -7,10 +7,28 @@ mod common;
 use std::path::PathBuf;
 
 use common::*;
-use garcia_twin::cli::{CompareArgs, run_comparison};
 use garcia_twin::sim::Model;
 use garcia_twin::sim::controller::ControllerKind;
-use garcia_twin::studies::compare::{self, ScenarioComparison};
+use garcia_twin::sim::metrics::DEFAULT_SETTLE_TOL;
+use garcia_twin::studies::compare::{self, CompareOptions, ScenarioComparison};
+
+/// What `compare SCENARIOS…` runs (every controller, the twin, the
+/// scenarios' seeds), on the current rayon pool.
+fn options() -> CompareOptions {
+    CompareOptions {
+        controllers: ControllerKind::ALL.to_vec(),
+        model: Model::Dynamic,
+        seeds: None,
+        settle_tol: DEFAULT_SETTLE_TOL,
+        keep_traces: false,
+        stop: None,
+    }
+}
+
+fn comparison(scenarios: &[PathBuf], opts: &CompareOptions) -> Vec<ScenarioComparison> {
+    let files = compare::compare_files(scenarios).unwrap();
+    compare::compare(&files, opts, &|_| {}).unwrap()
+}
 
 fn shipped(name: &str) -> PathBuf {
     root().join(format!("scenarios/compare/{name}.toml"))
@@ -90,11 +108,12 @@ fn the_maneuvering_row_on_the_kinematic_plant_is_run_json_exactly() {
 /// Kanayama's reference *is* that reference, so its lag vanishes.
 #[test]
 fn the_along_path_lag_is_the_integral_of_the_speed_assignment_state() {
-    let mut a = CompareArgs::new(vec![shipped("paper")]);
-    a.model = Model::Kinematic;
-    a.controllers = Some("maneuvering,kanayama".into());
-    a.report = None;
-    let c = &run_comparison(&a).unwrap()[0];
+    let opts = CompareOptions {
+        model: Model::Kinematic,
+        controllers: vec![ControllerKind::Maneuvering, ControllerKind::Kanayama],
+        ..options()
+    };
+    let c = &comparison(&[shipped("paper")], &opts)[0];
     let kan = row(c, ControllerKind::Kanayama)
         .metrics
         .along_path_lag_m
@@ -181,11 +200,16 @@ fn compare_report_writes_markdown_json_figures_and_overlays() {
 #[test]
 fn compare_does_not_depend_on_the_number_of_threads() {
     let go = |threads| {
-        let mut a = CompareArgs::new(vec![shipped("cpme"), shipped("far_start")]);
-        a.model = Model::Kinematic;
-        a.batch.seeds = Some(3);
-        a.batch.threads = Some(threads);
-        let c = run_comparison(&a).unwrap();
+        let opts = CompareOptions {
+            model: Model::Kinematic,
+            seeds: Some(3),
+            ..options()
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let c = pool.install(|| comparison(&[shipped("cpme"), shipped("far_start")], &opts));
         (compare::table(&c), serde_json::to_string(&c).unwrap())
     };
     let one = go(1);
@@ -276,7 +300,7 @@ fn sigterm_stops_compare_without_a_half_written_report() {
 /// `compare --readme docs/controllers.md`).
 #[test]
 fn the_docs_table_is_the_current_comparison() {
-    let c = run_comparison(&CompareArgs::new(vec![])).unwrap();
+    let c = comparison(&[], &options());
     assert_eq!(c.len(), 7, "the shipped set");
     let doc = std::fs::read_to_string(root().join("docs/controllers.md")).unwrap();
     let current =

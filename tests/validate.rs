@@ -4,21 +4,32 @@
 mod common;
 
 use common::*;
-use garcia_twin::cli::{ValidateArgs, run_validation};
 use garcia_twin::sim::scenario::Scenario;
-use garcia_twin::studies::validate::{ScenarioReport, monte_carlo};
+use garcia_twin::studies::validate::{
+    ScenarioReport, ValidateOptions, monte_carlo, validate_all, validation_set,
+};
 
-fn args(scenarios: Vec<std::path::PathBuf>, fast: bool) -> ValidateArgs {
-    let mut a = ValidateArgs::new(scenarios);
-    a.fast = fast;
-    a.settle.settle_tol = 0.02;
-    a
+/// What `validate [--fast] --settle-tol 0.02 [--seeds N] SCENARIOS…` runs,
+/// on the current rayon pool.
+fn validation(
+    scenarios: Vec<std::path::PathBuf>,
+    fast: bool,
+    seeds: Option<u32>,
+) -> anyhow::Result<Vec<ScenarioReport>> {
+    let set = validation_set(&scenarios, fast, &mut |_| {})?;
+    let opts = ValidateOptions {
+        seeds,
+        keep_traces: false,
+        settle_tol: 0.02,
+        stop: None,
+    };
+    validate_all(&set, &opts, &|_| {})
 }
 
 /// The fast subset, validated once for all the tests of this file.
 fn fast_reports() -> &'static [ScenarioReport] {
     static FAST: std::sync::OnceLock<Vec<ScenarioReport>> = std::sync::OnceLock::new();
-    FAST.get_or_init(|| run_validation(&args(vec![], true)).unwrap())
+    FAST.get_or_init(|| validation(vec![], true, None).unwrap())
 }
 
 #[test]
@@ -121,9 +132,7 @@ fn an_unknown_metric_names_the_file_and_key() {
         + "\n[[expect]]\nmetric = \"twin.settling_tme_s\"\nmax = 1.0\n";
     let file = dir.join("typo.toml");
     std::fs::write(&file, text).unwrap();
-    let mut a = args(vec![file], false);
-    a.batch.seeds = Some(1);
-    let e = format!("{:#}", run_validation(&a).unwrap_err());
+    let e = format!("{:#}", validation(vec![file], false, Some(1)).unwrap_err());
     assert!(e.contains("typo.toml"), "{e}");
     assert!(e.contains("expect[3].metric"), "{e}");
     assert!(e.contains("unknown metric `settling_tme_s`"), "{e}");
@@ -154,7 +163,7 @@ fn monte_carlo_does_not_depend_on_the_number_of_threads() {
 /// `validate --readme docs/validation.md`).
 #[test]
 fn the_docs_table_is_the_current_validation() {
-    let reports = run_validation(&args(vec![], false)).unwrap();
+    let reports = validation(vec![], false, None).unwrap();
     for r in &reports {
         assert!(r.failures.is_empty(), "{}: {:?}", r.scenario, r.failures);
     }

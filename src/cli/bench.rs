@@ -2,14 +2,11 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
 use clap::Args;
 
 use super::load_scenario;
-use crate::io::rrd::scenario_meta;
-use crate::sim::scenario::{ControlRate, Scenario};
-use crate::sim::{self, Model, RunOptions, Trace};
+use crate::studies::bench::{self, RunCase};
 
 #[derive(Debug, Clone, Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -31,7 +28,6 @@ pub enum BenchWhat {
 }
 
 pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
-    use crate::sim::plant::Plant;
     if let Some(BenchWhat::Sweep(s)) = &a.what {
         return super::sweep::cmd_bench_sweep(s);
     }
@@ -41,21 +37,6 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let sc = load_scenario(a.scenario.as_deref(), None, None)?;
-    // A run that fails is an error naming the scenario and the model, not a panic.
-    let best = |f: &mut dyn FnMut() -> anyhow::Result<()>| -> anyhow::Result<f64> {
-        let mut best = f64::INFINITY;
-        for _ in 0..a.repeat.max(1) {
-            let t = Instant::now();
-            f()?;
-            best = best.min(t.elapsed().as_secs_f64());
-        }
-        Ok(best)
-    };
-    let run_with = |sc: &Scenario, model: Model, obs: &mut dyn sim::Observer| {
-        sim::run(sc, model, RunOptions::default(), obs)
-            .map(drop)
-            .map_err(|e| anyhow::anyhow!("bench: the {model:?} run of {}: {e}", sc.name))
-    };
     println!(
         "scenario {} ({} s simulated), best of {}",
         sc.name,
@@ -63,43 +44,27 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         a.repeat.max(1)
     );
 
-    let mut continuous = sc.clone();
-    continuous.control_rate = ControlRate::Continuous;
-    let t = best(&mut || run_with(&continuous, Model::Kinematic, &mut Trace::default()))?;
+    let t = bench::time_run(&sc, RunCase::KinematicContinuous, a.repeat)?;
     println!(
         "  kinematic, continuous (RK4 at {} s):  {:8.2} ms  {:7.0}× real time",
         sc.env.physics_dt,
         t * 1e3,
         sc.duration / t
     );
-    let t = best(&mut || run_with(&sc, Model::Kinematic, &mut Trace::default()))?;
+    let t = bench::time_run(&sc, RunCase::KinematicSampled, a.repeat)?;
     println!(
         "  kinematic, sampled:                   {:8.2} ms  {:7.0}× real time",
         t * 1e3,
         sc.duration / t
     );
 
-    let t_twin = best(&mut || run_with(&sc, Model::Dynamic, &mut Trace::default()))?;
+    let t_twin = bench::time_run(&sc, RunCase::Twin, a.repeat)?;
     println!(
         "  twin, no recording:                   {:8.2} ms  {:7.0}× real time",
         t_twin * 1e3,
         sc.duration / t_twin
     );
-    let dir = std::env::temp_dir().join(format!("garcia-twin-bench-{}", std::process::id()));
-    let file = dir.join("bench.rrd");
-    let mut size = 0;
-    let t_rec = best(&mut || {
-        let meta = scenario_meta(&sc, Model::Dynamic);
-        let mut rec =
-            crate::io::rrd::Recorder::create(&meta, &[crate::io::rrd::Sink::File(file.clone())])?;
-        let mut tr = Trace::default();
-        run_with(&sc, Model::Dynamic, &mut sim::Tee(&mut tr, &mut rec))?;
-        rec.finish()?;
-        size = std::fs::metadata(&file).map_or(0, |m| m.len());
-        Ok(())
-    });
-    let _ = std::fs::remove_dir_all(&dir);
-    let t_rec = t_rec?;
+    let (t_rec, size) = bench::time_recording(&sc, a.repeat)?;
     println!(
         "  twin, recording to .rrd:              {:8.2} ms  {:7.0}× real time  (ratio {:.2}, file {:.1} MB)",
         t_rec * 1e3,
@@ -108,72 +73,27 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         size as f64 / 1e6
     );
 
-    // One physics step of the twin (contacts, motors, inner loop, rapier)
-    // against a bare rapier step of the same body and colliders, timed in
-    // interleaved chunks of 500 steps and taking each one's fastest chunk:
-    // on a shared machine the two see the same load.
-    let steps = sc.clock().steps_in(sc.duration).max(1);
-    let cmd = crate::sim::plant::PlantCommand {
-        v: 0.0,
-        omega: 0.0,
-        wheel_speeds: [4.0, 5.0],
-    };
-    let chunk = 500u64;
-    let chunks = (steps / chunk).max(1) * u64::from(a.repeat.max(1));
-    let mut tw = crate::sim::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose)?;
-    tw.set_command(&cmd);
-    let mut bare =
-        crate::sim::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?;
-    // The same body coasting at the twin's speed under these commands (r ω̄,
-    // r Δω / B) and touched every step as the twin touches it.
-    let r = sc.robot.geometry.wheel_radius;
-    let (v, w) = (
-        r * 4.5,
-        r * (cmd.wheel_speeds[1] - cmd.wheel_speeds[0]) / sc.robot.geometry.wheel_separation,
-    );
-    let mut coasting =
-        crate::sim::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?
-            .driven(v, w);
-    let (mut t_step, mut t_bare, mut t_coast) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
-    let time = |f: &mut dyn FnMut(), best: &mut f64| {
-        let t = Instant::now();
-        f();
-        *best = best.min(t.elapsed().as_secs_f64());
-    };
-    for _ in 0..chunks {
-        time(&mut || (0..chunk).for_each(|_| tw.step()), &mut t_step);
-        time(&mut || (0..chunk).for_each(|_| bare.step()), &mut t_bare);
-        time(
-            &mut || (0..chunk).for_each(|_| coasting.step()),
-            &mut t_coast,
-        );
-    }
-    std::hint::black_box((tw.pose(), bare.pose(), coasting.pose()));
-    let us = |t: f64| t / chunk as f64 * 1e6;
+    let st = bench::physics_step(&sc, a.repeat)?;
+    let us = |t: f64| t * 1e6;
     println!(
-        "  physics step: twin {:.2} µs, bare rapier {:.2} µs  (ratio {:.2}; fastest of {chunks} interleaved chunks of {chunk} steps)",
-        us(t_step),
-        us(t_bare),
-        t_step / t_bare
+        "  physics step: twin {:.2} µs, bare rapier {:.2} µs  (ratio {:.2}; fastest of {} interleaved chunks of {} steps)",
+        us(st.twin_s),
+        us(st.bare_s),
+        st.twin_s / st.bare_s,
+        st.chunks,
+        st.chunk
     );
     println!(
         "  physics step against the bare body moving at the twin's speed, accessed each step as the twin does: {:.2} µs  (ratio {:.2}: the twin's own cost)",
-        us(t_coast),
-        t_step / t_coast
+        us(st.coasting_s),
+        st.twin_s / st.coasting_s
     );
 
     // Calibration: four parameters on a 60 s log (once: it takes seconds).
-    let (log, model, params) = crate::studies::calibrate::bench_case(&sc)?;
-    let t = Instant::now();
-    let (cal, _) = crate::studies::calibrate::calibrate(
-        std::slice::from_ref(&log),
-        &model,
-        &params,
-        crate::studies::calibrate::Options::default(),
-    )?;
+    let (cal, t) = bench::calibration(&sc)?;
     println!(
         "  calibrate 4 parameters, 60 s log:     {:8.2} s  ({} evaluations of {} segments, {} threads; replay error {:.2} → {:.2} mm)",
-        t.elapsed().as_secs_f64(),
+        t,
         cal.evaluations,
         cal.segments,
         rayon::current_num_threads(),
@@ -182,13 +102,12 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     );
 
     // The comparison of every controller over the shipped set on the twin, once.
-    let t = Instant::now();
-    let cmp = super::run_comparison(&super::CompareArgs::new(Vec::new()))?;
+    let (cmp, t) = bench::comparison(Some(crate::interrupt::install()))?;
     let runs: u32 = cmp.iter().map(|c| c.seeds * c.rows.len() as u32).sum();
     println!(
         "  compare, {} controllers × scenarios/compare ({runs} runs) on the twin: {:8.2} s",
         cmp.first().map_or(0, |c| c.rows.len()),
-        t.elapsed().as_secs_f64()
+        t
     );
     Ok(ExitCode::SUCCESS)
 }

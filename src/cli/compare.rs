@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::bail;
 use clap::Args;
 
 use super::CLI_FILE;
@@ -77,26 +76,14 @@ pub fn parse_controllers(list: Option<&str>) -> Result<Vec<ControllerKind>, Conf
     Ok(out)
 }
 
-/// The scenario files `compare` would run.
-pub fn compare_files(a: &CompareArgs) -> anyhow::Result<Vec<PathBuf>> {
-    let files = super::scenario_files_of(
-        &a.scenarios,
-        concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/compare"),
-    )?;
-    if files.is_empty() {
-        bail!("no scenario to compare");
-    }
-    Ok(files)
-}
-
-/// Run the comparison and return it (used by the command and the tests).
-pub fn run_comparison(a: &CompareArgs) -> anyhow::Result<Vec<ScenarioComparison>> {
+/// Run the comparison these arguments ask for, with a progress bar, and return it.
+fn run_comparison(a: &CompareArgs) -> anyhow::Result<Vec<ScenarioComparison>> {
     // Installed first: a stop during start-up is one too.
     let stop = crate::interrupt::install();
     let settle_tol = a.settle.checked()?;
     let seeds = a.batch.checked_seeds()?;
     let controllers = parse_controllers(a.controllers.as_deref())?;
-    let files = compare_files(a)?;
+    let files = compare::compare_files(&a.scenarios)?;
     if let Some(dir) = &a.report {
         prepare_report_dir(dir)?;
     }

@@ -25,11 +25,11 @@ use output::errln;
 pub use bench::BenchArgs;
 pub use calibrate::CalibrateArgs;
 pub use common::{BatchArgs, SettleArgs};
-pub use compare::{CompareArgs, compare_files, parse_controllers, run_comparison};
+pub use compare::{CompareArgs, parse_controllers};
 pub use replay::{LogArgs, ReplayArgs};
 pub use run::RunArgs;
 pub use sweep::SweepArgs;
-pub use validate::{ValidateArgs, run_validation, validation_set};
+pub use validate::ValidateArgs;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -157,28 +157,6 @@ fn parse_rate(r: &str, sc: &Scenario) -> Result<ControlRate, ConfigError> {
     })?;
     Ticker::new(sc.clock(), hz).map_err(|e| ConfigError::new(CLI_FILE, "--control-rate", e))?;
     Ok(ControlRate::Hz(hz))
-}
-
-/// The scenario files named on the command line: files as given, directories
-/// expanded to their `.toml` files (sorted); `default_dir` if none is named.
-pub fn scenario_files_of(
-    args: &[std::path::PathBuf],
-    default_dir: &str,
-) -> anyhow::Result<Vec<std::path::PathBuf>> {
-    let roots = if args.is_empty() {
-        vec![std::path::PathBuf::from(default_dir)]
-    } else {
-        args.to_vec()
-    };
-    let mut files = Vec::new();
-    for r in roots {
-        if r.is_dir() {
-            files.extend(crate::studies::validate::scenario_files(&r)?);
-        } else {
-            files.push(r);
-        }
-    }
-    Ok(files)
 }
 
 /// Fail early if a file cannot be created at `path` (see

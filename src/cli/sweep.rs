@@ -14,6 +14,7 @@ use super::common::{checked_threads, progress_bar, worker_pool};
 use super::output::{errln, out, outln};
 use super::{CLI_FILE, flags};
 use crate::error::ConfigError;
+use crate::studies::bench::SweepBench;
 use crate::studies::sweep::plan::{Check, Limits, Size};
 use crate::studies::sweep::spec::count_str;
 use crate::studies::sweep::{self, JobOptions, Plan, Record, Row, Shard, Spec, Status};
@@ -471,61 +472,28 @@ pub struct BenchSweepArgs {
 
 /// `garcia-twin bench sweep`: the sweep targets of issue 9, measured.
 pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
-    use crate::sim::{Model, RunOptions, Trace};
-    use crate::studies::sweep::results::{ResultsWriter, Schema};
     if cfg!(debug_assertions) {
         errln!("warning: a debug build; run `cargo run --release -- bench sweep`");
     }
     if a.runs == 0 || a.small == 0 || a.large == 0 {
         return Err(ConfigError::new(CLI_FILE, "--runs", "counts must be ≥ 1").into());
     }
-    let dir = std::env::temp_dir().join(format!("garcia-twin-bench-sweep-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let base = crate::sim::scenario::default_scenario_path();
-    let file = dir.join("twin.toml");
-    crate::io::atomic_file::write(
-        &file,
-        format!(
-            "base = {:?}\nmodels = [\"dynamic\"]\nseeds = {}\n",
-            base.display().to_string(),
-            a.runs
-        ),
-    )?;
-    let plan = Plan::expand(Spec::load(&file)?)?;
+    let b = SweepBench::new(a.runs)?;
     outln!(
         "sweep bench: {} twin runs of {} ({} s simulated each), no recording",
         a.runs,
-        base.display(),
-        plan.scenario(0)?.duration
+        b.base.display(),
+        b.plan.scenario(0)?.duration
     );
 
     // Throughput on 1 and 2 threads, the whole job (Parquet file included).
     let mut rate = [0.0; 2];
     for (k, threads) in [1usize, 2].into_iter().enumerate() {
-        let pool = worker_pool(Some(threads))?;
-        let out = dir.join(format!("out-{threads}"));
-        let t = Instant::now();
-        pool.install(|| {
-            sweep::run_to_dir(
-                &plan,
-                &JobOptions {
-                    out: &out,
-                    shard: Shard::default(),
-                    resume: false,
-                    record: Record::None,
-                    stop: None,
-                    progress: None,
-                    on_start: None,
-                    threads,
-                },
-            )
-        })?;
-        let dt = t.elapsed().as_secs_f64();
-        rate[k] = a.runs as f64 / dt;
+        rate[k] = b.throughput(threads)?;
         outln!(
             "  {threads} thread(s): {:6.2} runs/s ({:.1} ms per run)",
             rate[k],
-            1e3 * dt / a.runs as f64
+            1e3 / rate[k]
         );
     }
     outln!(
@@ -534,64 +502,15 @@ pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
     );
 
     // The parts of a run outside the simulation, each timed on its own.
-    let sc = plan.scenario(0)?;
-    let n_sim = a.runs.clamp(3, 10);
-    let mut trace = Trace::default();
-    let t = Instant::now();
-    for _ in 0..n_sim {
-        trace = Trace::default();
-        crate::sim::run(&sc, Model::Dynamic, RunOptions::default(), &mut trace)?;
-    }
-    let t_sim = t.elapsed().as_secs_f64() / n_sim as f64;
-    let n = 200;
-    let t = Instant::now();
-    for _ in 0..n {
-        std::hint::black_box(plan.scenario(0)?);
-    }
-    let t_build = t.elapsed().as_secs_f64() / n as f64;
-    let t = Instant::now();
-    let mut summary = None;
-    for _ in 0..20 {
-        summary = Some(crate::sim::metrics::summarize(
-            "dynamic",
-            sc.path.as_ref(),
-            &sc.speed,
-            &trace.samples,
-            plan.spec.settle_tol,
-            None,
-        ));
-    }
-    let t_metrics = t.elapsed().as_secs_f64() / 20.0;
-    let row = Row {
-        run: 0,
-        variant: 0,
-        values: Vec::new(),
-        model: Model::Dynamic,
-        seed: 0,
-        status: Status::Ok,
-        error: None,
-        summary,
-        real_time_factor: Some(1.0),
-        wall_s: 1.0,
-    };
-    let schema = Schema::for_plan(&plan);
-    let mut w = ResultsWriter::create(&dir.join("rows.parquet"), schema.clone(), &[], 5000)?;
-    let rows = 5000u64;
-    let t = Instant::now();
-    for i in 0..rows {
-        let mut r = row.clone();
-        r.run = i;
-        w.push(schema.record(&r))?;
-    }
-    w.finish(&[])?;
-    let t_row = t.elapsed().as_secs_f64() / rows as f64;
-    let over = t_build + t_metrics + t_row;
+    let o = b.overheads()?;
+    let t_sim = o.simulation_s;
+    let over = o.outside_s();
     outln!(
         "  per run: simulation {:.2} ms; outside it: variant {:.3} ms + metrics {:.3} ms + Parquet row {:.4} ms = {:.3} ms = {:.2} % (target ≤ 5 %)",
         1e3 * t_sim,
-        1e3 * t_build,
-        1e3 * t_metrics,
-        1e3 * t_row,
+        1e3 * o.variant_s,
+        1e3 * o.metrics_s,
+        1e3 * o.row_s,
         1e3 * over,
         100.0 * over / t_sim
     );
@@ -604,37 +523,14 @@ pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
     if !a.no_memory {
         let exe = std::env::current_exe().context("cannot find this executable")?;
         let peak = |runs: u64| -> anyhow::Result<u64> {
-            // A kinematic grid of `runs` variants: k1 × k2.
-            let n1 = 100.min(runs);
-            let n2 = runs.div_ceil(n1);
-            let f = dir.join(format!("kin-{runs}.toml"));
-            crate::io::atomic_file::write(
-                &f,
-                format!(
-                    "base = {:?}\nmodels = [\"kinematic\"]\n[[axis]]\nkey = \"duration\"\nvalues = [10.0]\n[[axis]]\nkey = \"controller.gains.k1\"\nlinspace = [0.5, 3.0, {n1}]\n[[axis]]\nkey = \"controller.gains.k2\"\nlinspace = [0.5, 3.0, {n2}]\n",
-                    base.display().to_string()
-                ),
-            )?;
-            let t = Instant::now();
-            let o = std::process::Command::new(&exe)
-                .args(["sweep", &f.display().to_string(), "--out"])
-                .arg(dir.join(format!("kin-{runs}")))
-                .args(["--threads", "2", "--peak-memory"])
-                .output()?;
-            let err = String::from_utf8_lossy(&o.stderr);
-            anyhow::ensure!(o.status.success(), "the memory sweep failed: {err}");
-            let kib = err
-                .lines()
-                .find_map(|l| l.strip_prefix("peak_rss_kib "))
-                .and_then(|v| v.trim().parse().ok())
-                .context("no peak memory reported (needs Linux /proc)")?;
+            let p = b.peak_memory(&exe, runs)?;
             outln!(
                 "  kinematic sweep of {} runs: peak resident {:.1} MiB ({:.1} s)",
-                n1 * n2,
-                kib as f64 / 1024.0,
-                t.elapsed().as_secs_f64()
+                p.runs,
+                p.kib as f64 / 1024.0,
+                p.wall_s
             );
-            Ok(kib)
+            Ok(p.kib)
         };
         let small = peak(a.small)?;
         let large = peak(a.large)?;
@@ -645,6 +541,5 @@ pub(super) fn cmd_bench_sweep(a: &BenchSweepArgs) -> anyhow::Result<ExitCode> {
             large as f64 / small as f64
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
     Ok(ExitCode::SUCCESS)
 }

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 
 use super::common::{
@@ -14,6 +14,7 @@ use super::output::{errln, outln};
 use crate::io::rrd::scenario_meta;
 use crate::sim::Model;
 use crate::sim::scenario::Scenario;
+use crate::studies::validate;
 
 #[derive(Debug, Clone, Args)]
 pub struct ValidateArgs {
@@ -48,42 +49,19 @@ impl ValidateArgs {
     }
 }
 
-/// The scenarios `validate` would run for these arguments.
-pub fn validation_set(a: &ValidateArgs) -> anyhow::Result<Vec<Scenario>> {
-    let files = super::scenario_files_of(
-        &a.scenarios,
-        concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/validation"),
-    )?;
-    let mut out = Vec::new();
-    for f in files {
-        let sc = Scenario::load(&f)?;
-        if !a.fast || sc.tags.iter().any(|t| t == "fast") {
-            super::print_warnings(&sc);
-            out.push(sc);
-        }
-    }
-    if out.is_empty() {
-        bail!("no scenario to validate");
-    }
-    Ok(out)
-}
-
-/// Run the validation and return the reports (used by the command and the tests).
-pub fn run_validation(
-    a: &ValidateArgs,
-) -> anyhow::Result<Vec<crate::studies::validate::ScenarioReport>> {
-    use rayon::prelude::*;
-
+/// Run the validation these arguments ask for, with a progress bar, and
+/// return the reports.
+fn run_validation(a: &ValidateArgs) -> anyhow::Result<Vec<validate::ScenarioReport>> {
     // Installed first: a stop during start-up is one too.
     let stop = crate::interrupt::install();
     let settle_tol = a.settle.checked()?;
     let seeds = a.batch.checked_seeds()?;
-    let set = validation_set(a)?;
+    let set = validate::validation_set(&a.scenarios, a.fast, &mut super::print_warnings)?;
     if let Some(dir) = &a.report {
         prepare_report_dir(dir)?;
     }
     let bar = progress_bar(set.len() as u64, "{bar:30} {pos}/{len} {msg}");
-    let opts = crate::studies::validate::ValidateOptions {
+    let opts = validate::ValidateOptions {
         seeds,
         keep_traces: a.report.is_some(),
         settle_tol,
@@ -91,14 +69,10 @@ pub fn run_validation(
     };
     let pool = worker_pool(a.batch.threads)?;
     let reports = pool.install(|| {
-        set.par_iter()
-            .map(|sc| {
-                let r = crate::studies::validate::validate_scenario(sc, &opts);
-                bar.inc(1);
-                bar.set_message(sc.name.clone());
-                r
-            })
-            .collect::<anyhow::Result<Vec<_>>>()
+        validate::validate_all(&set, &opts, &|sc| {
+            bar.inc(1);
+            bar.set_message(sc.name.clone());
+        })
     })?;
     bar.finish_and_clear();
     Ok(reports)
@@ -121,16 +95,13 @@ pub(super) fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(md) = &a.readme {
         staged.push(stage_readme(md, |text| {
-            crate::studies::validate::replace_table(
-                text,
-                &crate::studies::validate::table(&reports),
-            )
+            validate::replace_table(text, &validate::table(&reports))
         })?);
     }
     if let Err(code) = commit_unless_interrupted(staged, "no report written")? {
         return Ok(code);
     }
-    outln!("{}", crate::studies::validate::table(&reports));
+    outln!("{}", validate::table(&reports));
     for r in &reports {
         outln!("{}", r.explanation);
     }
@@ -155,7 +126,7 @@ pub(super) fn cmd_validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
 /// (the stop flag is polled after each), `report.json` and `report.md`.
 fn stage_report(
     dir: &Path,
-    reports: &mut [crate::studies::validate::ScenarioReport],
+    reports: &mut [validate::ScenarioReport],
 ) -> anyhow::Result<Vec<crate::io::atomic_file::Staged>> {
     let stop = Some(crate::interrupt::install());
     let mut staged = Vec::new();
@@ -178,11 +149,8 @@ fn stage_report(
             .context("cannot write report.json")?,
     );
     staged.push(
-        crate::io::atomic_file::stage(
-            &dir.join("report.md"),
-            crate::studies::validate::markdown(reports),
-        )
-        .context("cannot write report.md")?,
+        crate::io::atomic_file::stage(&dir.join("report.md"), validate::markdown(reports))
+            .context("cannot write report.md")?,
     );
     Ok(staged)
 }

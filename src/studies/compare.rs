@@ -45,6 +45,19 @@ pub struct CompareOptions {
     pub stop: Option<&'static AtomicBool>,
 }
 
+/// The shipped comparison set, what `compare` runs when it is given no scenario.
+pub const DEFAULT_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/compare");
+
+/// The scenario files a comparison of `scenarios` (files or directories;
+/// [`DEFAULT_DIR`] if empty) runs.
+pub fn compare_files(scenarios: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let files = crate::studies::validate::scenario_files_of(scenarios, DEFAULT_DIR)?;
+    if files.is_empty() {
+        anyhow::bail!("no scenario to compare");
+    }
+    Ok(files)
+}
+
 /// One cell of the table: a scenario × controller.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct Metrics {

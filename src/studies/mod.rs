@@ -1,9 +1,11 @@
 //! The studies layer: what is built from many runs. Validation of the
 //! kinematic plant against the twin (`validate`), controller comparisons
 //! (`compare`), parameter sweeps (`sweep`), replays of recorded runs
-//! (`replay`) and calibration of the asset from them (`calibrate`). It imports
+//! (`replay`), calibration of the asset from them (`calibrate`) and the
+//! benchmark suite (`bench`). It imports
 //! every layer below it and never the command line.
 
+pub mod bench;
 pub mod calibrate;
 pub mod compare;
 pub mod replay;

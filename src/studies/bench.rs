@@ -1,0 +1,393 @@
+//! The benchmark suite of `garcia-twin bench` and `bench sweep` (the figures
+//! of docs/speed.md): each measurement is a function that returns its
+//! figures, so that a program can time the twin as the command line does; the
+//! command line prints them as they come.
+//!
+//! Times are wall-clock seconds, the best of `repeat` repetitions where a
+//! measurement repeats (the least disturbed by other load on the machine).
+//! Compare figures as ratios measured side by side in one run.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use anyhow::Context;
+
+use crate::io::rrd::{Recorder, Sink, scenario_meta};
+use crate::sim::closed_loop::{Model, Observer, RunOptions, Tee, Trace};
+use crate::sim::plant::{Plant, PlantCommand};
+use crate::sim::scenario::{ControlRate, Scenario};
+use crate::studies::calibrate::{self, Calibration};
+use crate::studies::compare::{self, CompareOptions, ScenarioComparison};
+use crate::studies::sweep::results::{ResultsWriter, Schema};
+use crate::studies::sweep::{self, JobOptions, Plan, Record, Row, Shard, Spec, Status};
+
+/// The fastest of `repeat` (at least one) calls of `f` [s].
+pub fn best_of(repeat: u32, f: &mut dyn FnMut() -> anyhow::Result<()>) -> anyhow::Result<f64> {
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        f()?;
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    Ok(best)
+}
+
+/// `sim::run` of `sc` on `model`; a run that fails is an error naming the
+/// scenario and the model, not a panic.
+fn run_with(sc: &Scenario, model: Model, obs: &mut dyn Observer) -> anyhow::Result<()> {
+    crate::sim::run(sc, model, RunOptions::default(), obs)
+        .map(drop)
+        .map_err(|e| anyhow::anyhow!("bench: the {model:?} run of {}: {e}", sc.name))
+}
+
+/// The runs `bench` times on a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunCase {
+    /// The kinematic plant with the controller inside its RK4 right-hand side.
+    KinematicContinuous,
+    /// The kinematic plant in the sampled loop, at the scenario's rate.
+    KinematicSampled,
+    /// The physics twin, no recording.
+    Twin,
+}
+
+/// The best time of `repeat` runs of `sc` as `case` says, the rows kept in memory [s].
+pub fn time_run(sc: &Scenario, case: RunCase, repeat: u32) -> anyhow::Result<f64> {
+    match case {
+        RunCase::KinematicContinuous => {
+            let mut continuous = sc.clone();
+            continuous.control_rate = ControlRate::Continuous;
+            best_of(repeat, &mut || {
+                run_with(&continuous, Model::Kinematic, &mut Trace::default())
+            })
+        }
+        RunCase::KinematicSampled => best_of(repeat, &mut || {
+            run_with(sc, Model::Kinematic, &mut Trace::default())
+        }),
+        RunCase::Twin => best_of(repeat, &mut || {
+            run_with(sc, Model::Dynamic, &mut Trace::default())
+        }),
+    }
+}
+
+/// The best time of `repeat` twin runs of `sc` recorded to an .rrd file in a
+/// temporary directory [s], and the file's size [bytes].
+pub fn time_recording(sc: &Scenario, repeat: u32) -> anyhow::Result<(f64, u64)> {
+    let dir = std::env::temp_dir().join(format!("garcia-twin-bench-{}", std::process::id()));
+    let file = dir.join("bench.rrd");
+    let mut size = 0;
+    let t_rec = best_of(repeat, &mut || {
+        let meta = scenario_meta(sc, Model::Dynamic);
+        let mut rec = Recorder::create(&meta, &[Sink::File(file.clone())])?;
+        let mut tr = Trace::default();
+        run_with(sc, Model::Dynamic, &mut Tee(&mut tr, &mut rec))?;
+        rec.finish()?;
+        size = std::fs::metadata(&file).map_or(0, |m| m.len());
+        Ok(())
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok((t_rec?, size))
+}
+
+/// One physics step of the twin against bare rapier steps of the same body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepTimes {
+    /// The twin's step (contacts, motors, inner loop, rapier) [s].
+    pub twin_s: f64,
+    /// A bare rapier step of the same body and colliders [s].
+    pub bare_s: f64,
+    /// A bare step of the body coasting at the twin's speed, touched every
+    /// step as the twin touches it [s].
+    pub coasting_s: f64,
+    /// Chunks timed, each of [`StepTimes::chunk`] steps.
+    pub chunks: u64,
+    /// Steps per chunk.
+    pub chunk: u64,
+}
+
+/// The physics step of the twin on `sc` against a bare rapier step, timed
+/// in interleaved chunks of 500 steps and taking each one's fastest chunk:
+/// on a shared machine the three see the same load.
+pub fn physics_step(sc: &Scenario, repeat: u32) -> anyhow::Result<StepTimes> {
+    let steps = sc.clock().steps_in(sc.duration).max(1);
+    let cmd = PlantCommand {
+        v: 0.0,
+        omega: 0.0,
+        wheel_speeds: [4.0, 5.0],
+    };
+    let chunk = 500u64;
+    let chunks = (steps / chunk).max(1) * u64::from(repeat.max(1));
+    let mut tw = crate::sim::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose)?;
+    tw.set_command(&cmd);
+    let mut bare =
+        crate::sim::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?;
+    // The same body coasting at the twin's speed under these commands (r ω̄,
+    // r Δω / B) and touched every step as the twin touches it.
+    let r = sc.robot.geometry.wheel_radius;
+    let (v, w) = (
+        r * 4.5,
+        r * (cmd.wheel_speeds[1] - cmd.wheel_speeds[0]) / sc.robot.geometry.wheel_separation,
+    );
+    let mut coasting =
+        crate::sim::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?
+            .driven(v, w);
+    let (mut t_step, mut t_bare, mut t_coast) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    let time = |f: &mut dyn FnMut(), best: &mut f64| {
+        let t = Instant::now();
+        f();
+        *best = best.min(t.elapsed().as_secs_f64());
+    };
+    for _ in 0..chunks {
+        time(&mut || (0..chunk).for_each(|_| tw.step()), &mut t_step);
+        time(&mut || (0..chunk).for_each(|_| bare.step()), &mut t_bare);
+        time(
+            &mut || (0..chunk).for_each(|_| coasting.step()),
+            &mut t_coast,
+        );
+    }
+    std::hint::black_box((tw.pose(), bare.pose(), coasting.pose()));
+    let per = |t: f64| t / chunk as f64;
+    Ok(StepTimes {
+        twin_s: per(t_step),
+        bare_s: per(t_bare),
+        coasting_s: per(t_coast),
+        chunks,
+        chunk,
+    })
+}
+
+/// Calibrating four parameters on a 60 s log of `sc` on a perturbed twin
+/// ([`calibrate::bench_case`]), once: the calibration and its time [s].
+pub fn calibration(sc: &Scenario) -> anyhow::Result<(Calibration, f64)> {
+    let (log, model, params) = calibrate::bench_case(sc)?;
+    let t = Instant::now();
+    let (cal, _) = calibrate::calibrate(
+        std::slice::from_ref(&log),
+        &model,
+        &params,
+        calibrate::Options::default(),
+    )?;
+    Ok((cal, t.elapsed().as_secs_f64()))
+}
+
+/// Every controller over the shipped comparison set ([`compare::DEFAULT_DIR`])
+/// on the twin, once, on the current rayon pool: the comparison and its time [s].
+pub fn comparison(
+    stop: Option<&'static AtomicBool>,
+) -> anyhow::Result<(Vec<ScenarioComparison>, f64)> {
+    let t = Instant::now();
+    let files = compare::compare_files(&[])?;
+    let opts = CompareOptions {
+        controllers: crate::sim::controller::ControllerKind::ALL.to_vec(),
+        model: Model::Dynamic,
+        seeds: None,
+        settle_tol: crate::sim::metrics::DEFAULT_SETTLE_TOL,
+        keep_traces: false,
+        stop,
+    };
+    let cmp = compare::compare(&files, &opts, &|_| {})?;
+    Ok((cmp, t.elapsed().as_secs_f64()))
+}
+
+/// The sweep benchmark's working directory and its sweep: `runs` seeds of the
+/// paper scenario on the twin, no recording. The directory (under the
+/// system's temporary directory) is removed when this is dropped.
+pub struct SweepBench {
+    dir: PathBuf,
+    /// The scenario swept.
+    pub base: PathBuf,
+    /// The expanded sweep.
+    pub plan: Plan,
+    /// Its number of runs.
+    pub runs: u64,
+}
+
+/// Where the time of one sweep run goes, outside the simulation and in it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOverheads {
+    /// The simulation of one run [s].
+    pub simulation_s: f64,
+    /// Building the run's scenario from the plan [s].
+    pub variant_s: f64,
+    /// Its metrics [s].
+    pub metrics_s: f64,
+    /// Writing its Parquet row [s].
+    pub row_s: f64,
+}
+
+impl RunOverheads {
+    /// Everything outside the simulation [s].
+    pub fn outside_s(&self) -> f64 {
+        self.variant_s + self.metrics_s + self.row_s
+    }
+}
+
+/// The peak memory of a kinematic sweep run as a child process.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeakMemory {
+    /// Runs of the sweep (a k1 × k2 grid, at least the runs asked for).
+    pub runs: u64,
+    /// Peak resident memory [KiB].
+    pub kib: u64,
+    /// Wall time of the child [s].
+    pub wall_s: f64,
+}
+
+impl SweepBench {
+    /// The sweep of `runs` (≥ 1) twin runs, written into a fresh temporary directory.
+    pub fn new(runs: u64) -> anyhow::Result<Self> {
+        let dir =
+            std::env::temp_dir().join(format!("garcia-twin-bench-sweep-{}", std::process::id()));
+        std::fs::create_dir_all(&dir)?;
+        let base = crate::sim::scenario::default_scenario_path();
+        let file = dir.join("twin.toml");
+        crate::io::atomic_file::write(
+            &file,
+            format!(
+                "base = {:?}\nmodels = [\"dynamic\"]\nseeds = {}\n",
+                base.display().to_string(),
+                runs
+            ),
+        )?;
+        let plan = Plan::expand(Spec::load(&file)?)?;
+        Ok(Self {
+            dir,
+            base,
+            plan,
+            runs,
+        })
+    }
+
+    /// Runs per second of the whole job on `threads` workers, Parquet file included.
+    pub fn throughput(&self, threads: usize) -> anyhow::Result<f64> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .context("cannot start worker threads")?;
+        let out = self.dir.join(format!("out-{threads}"));
+        let t = Instant::now();
+        pool.install(|| {
+            sweep::run_to_dir(
+                &self.plan,
+                &JobOptions {
+                    out: &out,
+                    shard: Shard::default(),
+                    resume: false,
+                    record: Record::None,
+                    stop: None,
+                    progress: None,
+                    on_start: None,
+                    threads,
+                },
+            )
+        })?;
+        let dt = t.elapsed().as_secs_f64();
+        Ok(self.runs as f64 / dt)
+    }
+
+    /// The parts of a run outside the simulation, each timed on its own,
+    /// against the simulation (the mean of 3 to 10 runs).
+    pub fn overheads(&self) -> anyhow::Result<RunOverheads> {
+        let sc = self.plan.scenario(0)?;
+        let n_sim = self.runs.clamp(3, 10);
+        let mut trace = Trace::default();
+        let t = Instant::now();
+        for _ in 0..n_sim {
+            trace = Trace::default();
+            crate::sim::run(&sc, Model::Dynamic, RunOptions::default(), &mut trace)?;
+        }
+        let t_sim = t.elapsed().as_secs_f64() / n_sim as f64;
+        let n = 200;
+        let t = Instant::now();
+        for _ in 0..n {
+            std::hint::black_box(self.plan.scenario(0)?);
+        }
+        let t_build = t.elapsed().as_secs_f64() / n as f64;
+        let t = Instant::now();
+        let mut summary = None;
+        for _ in 0..20 {
+            summary = Some(crate::sim::metrics::summarize(
+                "dynamic",
+                sc.path.as_ref(),
+                &sc.speed,
+                &trace.samples,
+                self.plan.spec.settle_tol,
+                None,
+            ));
+        }
+        let t_metrics = t.elapsed().as_secs_f64() / 20.0;
+        let row = Row {
+            run: 0,
+            variant: 0,
+            values: Vec::new(),
+            model: Model::Dynamic,
+            seed: 0,
+            status: Status::Ok,
+            error: None,
+            summary,
+            real_time_factor: Some(1.0),
+            wall_s: 1.0,
+        };
+        let schema = Schema::for_plan(&self.plan);
+        let mut w =
+            ResultsWriter::create(&self.dir.join("rows.parquet"), schema.clone(), &[], 5000)?;
+        let rows = 5000u64;
+        let t = Instant::now();
+        for i in 0..rows {
+            let mut r = row.clone();
+            r.run = i;
+            w.push(schema.record(&r))?;
+        }
+        w.finish(&[])?;
+        let t_row = t.elapsed().as_secs_f64() / rows as f64;
+        Ok(RunOverheads {
+            simulation_s: t_sim,
+            variant_s: t_build,
+            metrics_s: t_metrics,
+            row_s: t_row,
+        })
+    }
+
+    /// The peak memory of a kinematic sweep of about `runs` variants (a k1 ×
+    /// k2 grid), run by `exe` (the `garcia-twin` executable) as
+    /// `sweep … --threads 2 --peak-memory` in a child process (Linux: it
+    /// reads /proc).
+    pub fn peak_memory(&self, exe: &Path, runs: u64) -> anyhow::Result<PeakMemory> {
+        // A kinematic grid of `runs` variants: k1 × k2.
+        let n1 = 100.min(runs);
+        let n2 = runs.div_ceil(n1);
+        let f = self.dir.join(format!("kin-{runs}.toml"));
+        crate::io::atomic_file::write(
+            &f,
+            format!(
+                "base = {:?}\nmodels = [\"kinematic\"]\n[[axis]]\nkey = \"duration\"\nvalues = [10.0]\n[[axis]]\nkey = \"controller.gains.k1\"\nlinspace = [0.5, 3.0, {n1}]\n[[axis]]\nkey = \"controller.gains.k2\"\nlinspace = [0.5, 3.0, {n2}]\n",
+                self.base.display().to_string()
+            ),
+        )?;
+        let t = Instant::now();
+        let o = std::process::Command::new(exe)
+            .args(["sweep", &f.display().to_string(), "--out"])
+            .arg(self.dir.join(format!("kin-{runs}")))
+            .args(["--threads", "2", "--peak-memory"])
+            .output()?;
+        let err = String::from_utf8_lossy(&o.stderr);
+        anyhow::ensure!(o.status.success(), "the memory sweep failed: {err}");
+        let kib = err
+            .lines()
+            .find_map(|l| l.strip_prefix("peak_rss_kib "))
+            .and_then(|v| v.trim().parse().ok())
+            .context("no peak memory reported (needs Linux /proc)")?;
+        Ok(PeakMemory {
+            runs: n1 * n2,
+            kib,
+            wall_s: t.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+impl Drop for SweepBench {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
