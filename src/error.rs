@@ -182,6 +182,40 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(
     })
 }
 
+/// Deserialize `T` from a parsed TOML table (a document's, no text round
+/// trip). A type error is placed on its key as [`parse_toml`] places it: by
+/// the file's `text` when the table is the file as read, else by the table
+/// written out again. Both readings take the same values, so only the
+/// error's key depends on which is used.
+pub fn from_table<T: serde::de::DeserializeOwned>(
+    file: &Path,
+    table: &toml::Table,
+    text: Option<&str>,
+) -> Result<T, ConfigError> {
+    match T::deserialize(toml::Value::Table(table.clone())) {
+        Ok(v) => Ok(v),
+        Err(e) => {
+            let written;
+            let text = match text {
+                Some(t) => t,
+                None => {
+                    written = toml::to_string(table).unwrap_or_default();
+                    &written
+                }
+            };
+            // The text fails the same way; it places the error on its line.
+            match parse_toml::<T>(file, text) {
+                Err(placed) => Err(placed),
+                Ok(_) => Err(ConfigError::new(
+                    file,
+                    "<document>",
+                    plain_words(e.message().trim()),
+                )),
+            }
+        }
+    }
+}
+
 /// Text as a reader sees it: a leading UTF-8 byte-order mark (which editors
 /// on Windows write, and which shows as nothing) dropped, and a NUL byte (a
 /// binary or truncated file) refused by its line.

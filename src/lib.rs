@@ -13,6 +13,7 @@ pub mod compare;
 pub mod controller;
 pub mod csv;
 pub mod date;
+pub mod document;
 pub mod error;
 pub mod experiment;
 pub mod figure;

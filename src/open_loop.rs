@@ -39,7 +39,7 @@ pub struct CommandSchedule {
 }
 
 fn default_rate() -> f64 {
-    100.0
+    crate::registry::defaults::COMMANDS_RATE_HZ
 }
 
 impl CommandSchedule {

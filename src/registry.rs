@@ -55,6 +55,33 @@ pub struct Param {
     pub zero_or_at_least: Option<f64>,
     /// What it is.
     pub doc: &'static str,
+    /// The value the key takes when its file leaves it out (`None`: the key
+    /// is required, optional without a default, or a list). The one
+    /// definition: the files' parsers and `TwinEnv::default` read
+    /// [`defaults`].
+    pub default: Option<f64>,
+}
+
+/// The values keys take when their file leaves them out, each defined once:
+/// the scenario's and the asset's parsers, `TwinEnv::default` and the
+/// registry's entries ([`Param::default`]) all read these.
+pub mod defaults {
+    /// `physics.dt` \[s\]: 1 ms.
+    pub const PHYSICS_DT: f64 = 1e-3;
+    /// `physics.friction`: rubber on a lab floor.
+    pub const FRICTION: f64 = 0.8;
+    /// `physics.gravity` \[m/s²\].
+    pub const GRAVITY: f64 = 9.81;
+    /// `controller.rate_hz` \[Hz\]: the paper's OptiTrack rate.
+    pub const CONTROLLER_RATE_HZ: f64 = 120.0;
+    /// `sensor.rate_hz` \[Hz\] (OptiTrack Flex 13).
+    pub const SENSOR_RATE_HZ: f64 = 120.0;
+    /// `commands.rate_hz` \[Hz\].
+    pub const COMMANDS_RATE_HZ: f64 = 100.0;
+    /// `wheel_speed_loop.rate_hz` \[Hz\].
+    pub const WHEEL_SPEED_LOOP_RATE_HZ: f64 = 200.0;
+    /// `geometry.height` \[m\].
+    pub const GEOMETRY_HEIGHT: f64 = 0.10;
 }
 
 const fn open(value: f64) -> End {
@@ -89,6 +116,7 @@ const fn p(
         integer: false,
         zero_or_at_least: None,
         doc,
+        default: None,
     }
 }
 
@@ -106,6 +134,31 @@ impl Param {
     const fn whole(mut self) -> Self {
         self.integer = true;
         self
+    }
+
+    const fn or(mut self, default: f64) -> Self {
+        self.default = Some(default);
+        self
+    }
+
+    /// The table and the leaf of the key: `("sensor", "latency")`, `("", "duration")`.
+    pub fn table_and_leaf(&self) -> (&'static str, &'static str) {
+        self.key.rsplit_once('.').unwrap_or(("", self.key))
+    }
+
+    /// Where a fitted or chosen value `v` of a scenario key goes, in words:
+    /// "set `[sensor] latency = 0.0123` in your scenario (not an asset key)";
+    /// `None` for an asset key (it goes into the asset).
+    pub fn scenario_setting(&self, v: f64) -> Option<String> {
+        if self.home != Home::Scenario {
+            return None;
+        }
+        Some(match self.table_and_leaf() {
+            ("", leaf) => format!("set `{leaf} = {v:.4}` in your scenario (not an asset key)"),
+            (table, leaf) => {
+                format!("set `[{table}] {leaf} = {v:.4}` in your scenario (not an asset key)")
+            }
+        })
     }
 
     /// Why `v` is outside the hard range, or `None` when it is inside.
@@ -277,7 +330,8 @@ pub static PARAMS: &[Param] = &[
         closed(1e-3),
         closed(BODY),
         "chassis height (display only)",
-    ),
+    )
+    .or(defaults::GEOMETRY_HEIGHT),
     p(
         "inertia.mass",
         Asset,
@@ -310,7 +364,8 @@ pub static PARAMS: &[Param] = &[
         closed(-BODY),
         closed(BODY),
         "centre of mass, body y (left of the centre line)",
-    ),
+    )
+    .or(0.0),
     p(
         "inertia.com_z",
         Asset,
@@ -319,6 +374,7 @@ pub static PARAMS: &[Param] = &[
         closed(BODY),
         "height of the centre of mass above the floor",
     )
+    .or(0.0)
     .warn_outside(0.0, 1.0, "high for a small robot's centre of mass"),
     p(
         "wheels.wheel_inertia",
@@ -417,7 +473,8 @@ pub static PARAMS: &[Param] = &[
         closed(0.0),
         closed(1e3),
         "viscous drag at the wheel",
-    ),
+    )
+    .or(0.0),
     p(
         "wheel_speed_loop.rate_hz",
         Asset,
@@ -425,7 +482,8 @@ pub static PARAMS: &[Param] = &[
         closed(crate::schedule::MIN_RATE_HZ),
         closed(1e6),
         "rate of the wheel-speed PI loop",
-    ),
+    )
+    .or(defaults::WHEEL_SPEED_LOOP_RATE_HZ),
     p(
         "wheel_speed_loop.kp",
         Asset,
@@ -491,7 +549,8 @@ pub static PARAMS: &[Param] = &[
         closed(-1e6),
         closed(1e6),
         "initial path parameter θ",
-    ),
+    )
+    .or(0.0),
     p(
         "initial.omega_s",
         Scen,
@@ -499,7 +558,8 @@ pub static PARAMS: &[Param] = &[
         closed(-1e3),
         closed(1e3),
         "initial ω_s of the speed assignment",
-    ),
+    )
+    .or(0.0),
     p(
         "path.a",
         Scen,
@@ -539,7 +599,8 @@ pub static PARAMS: &[Param] = &[
         closed(-ANGLE),
         closed(ANGLE),
         "rotation of the ellipse",
-    ),
+    )
+    .or(0.0),
     p(
         "path.start",
         Scen,
@@ -555,7 +616,8 @@ pub static PARAMS: &[Param] = &[
         closed(-ANGLE),
         closed(ANGLE),
         "heading of the line",
-    ),
+    )
+    .or(0.0),
     p(
         "path.waypoints",
         Scen,
@@ -684,7 +746,8 @@ pub static PARAMS: &[Param] = &[
         closed(crate::schedule::MIN_RATE_HZ),
         closed(1e6),
         "controller rate",
-    ),
+    )
+    .or(defaults::CONTROLLER_RATE_HZ),
     p(
         "controller.wheel_radius",
         Scen,
@@ -753,6 +816,7 @@ pub static PARAMS: &[Param] = &[
         closed(1e5),
         "a point mass carried on the centre line",
     )
+    .or(0.0)
     .warn_outside(0.0, 100.0, HEAVY),
     p(
         "robot.payload_x",
@@ -761,7 +825,8 @@ pub static PARAMS: &[Param] = &[
         closed(-BODY),
         closed(BODY),
         "the payload's body x",
-    ),
+    )
+    .or(0.0),
     p(
         "robot.payload_z",
         Scen,
@@ -777,7 +842,8 @@ pub static PARAMS: &[Param] = &[
         closed(crate::schedule::MIN_RATE_HZ),
         closed(1e6),
         "pose sensor frame rate",
-    ),
+    )
+    .or(defaults::SENSOR_RATE_HZ),
     p(
         "sensor.latency",
         Scen,
@@ -785,7 +851,8 @@ pub static PARAMS: &[Param] = &[
         closed(0.0),
         closed(1.0),
         "delay of the measurement",
-    ),
+    )
+    .or(0.0),
     p(
         "sensor.noise_xy",
         Scen,
@@ -794,6 +861,7 @@ pub static PARAMS: &[Param] = &[
         closed(100.0),
         "standard deviation of the position noise",
     )
+    .or(0.0)
     .warn_outside(
         0.0,
         1.0,
@@ -806,7 +874,8 @@ pub static PARAMS: &[Param] = &[
         closed(0.0),
         closed(10.0),
         "standard deviation of the heading noise",
-    ),
+    )
+    .or(0.0),
     p(
         "physics.dt",
         Scen,
@@ -814,7 +883,8 @@ pub static PARAMS: &[Param] = &[
         closed(1e-5),
         closed(0.01),
         "physics step",
-    ),
+    )
+    .or(defaults::PHYSICS_DT),
     p(
         "physics.friction",
         Scen,
@@ -823,6 +893,7 @@ pub static PARAMS: &[Param] = &[
         closed(10.0),
         "wheel–floor friction coefficient μ",
     )
+    .or(defaults::FRICTION)
     .zero_or_at_least(1e-4)
     .warn_outside(0.0, 2.0, "more grip than rubber on any floor"),
     p(
@@ -833,6 +904,7 @@ pub static PARAMS: &[Param] = &[
         closed(1e3),
         "gravity",
     )
+    .or(defaults::GRAVITY)
     .warn_outside(1.0, 30.0, "far from Earth's 9.81 m/s²"),
     p(
         "arena.obstacles.center",
@@ -857,7 +929,8 @@ pub static PARAMS: &[Param] = &[
         closed(-ANGLE),
         closed(ANGLE),
         "rotation of a rectangular obstacle",
-    ),
+    )
+    .or(0.0),
     p(
         "arena.obstacles.radius",
         Scen,
@@ -890,7 +963,8 @@ pub static PARAMS: &[Param] = &[
         closed(crate::schedule::MIN_RATE_HZ),
         closed(1e6),
         "how often an open-loop schedule is sent",
-    ),
+    )
+    .or(defaults::COMMANDS_RATE_HZ),
     p(
         "commands.t",
         Scen,
@@ -1034,6 +1108,46 @@ pub fn strip_indices(key: &str) -> String {
     out
 }
 
+/// Levenshtein distance between two keys (for "did you mean").
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, &cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != cb);
+            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The candidates nearest to `word`: within an edit distance of a third of
+/// its length (at least 2), nearest first, at most three; if none is that
+/// close, all of them.
+pub fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
+    let near = close_to(word, candidates);
+    if near.is_empty() {
+        return candidates.to_vec();
+    }
+    near
+}
+
+/// [`nearest`] without the fallback: empty if no candidate is close.
+pub fn close_to<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
+    let limit = (word.chars().count() / 3).max(2);
+    // Case does not count: `Physics.Friction` is `physics.friction`.
+    let word = word.to_lowercase();
+    let mut scored: Vec<(usize, &str)> = candidates
+        .iter()
+        .map(|c| (edit_distance(&word, &c.to_lowercase()), *c))
+        .filter(|(d, _)| *d <= limit)
+        .collect();
+    scored.sort();
+    scored.into_iter().take(3).map(|(_, c)| c).collect()
+}
+
 impl Checker<'_> {
     /// `v` checked against the hard range of `key`'s registry entry (the key
     /// as the error names it, indices included). A key the registry does not
@@ -1096,7 +1210,9 @@ impl Checker<'_> {
         Ok(())
     }
 
-    fn params_in_value(&self, key: &str, v: &toml::Value) -> Result<(), ConfigError> {
+    /// Every number in `v`, the value of `key` (a table, a list, a schedule
+    /// of rows or a number), checked against the registry; other values pass.
+    pub fn params_in_value(&self, key: &str, v: &toml::Value) -> Result<(), ConfigError> {
         match v {
             toml::Value::Table(t) => self.params_in(key, t),
             toml::Value::Array(items) => {

@@ -43,7 +43,7 @@ pub struct Geometry {
 }
 
 fn default_height() -> f64 {
-    0.10
+    crate::registry::defaults::GEOMETRY_HEIGHT
 }
 
 impl Geometry {
@@ -141,7 +141,7 @@ pub struct WheelSpeedLoop {
 }
 
 fn default_loop_rate() -> f64 {
-    200.0
+    crate::registry::defaults::WHEEL_SPEED_LOOP_RATE_HZ
 }
 fn default_true() -> bool {
     true
@@ -174,6 +174,20 @@ impl Robot {
     /// Parse and validate a robot asset from text; `path` names it in errors.
     pub fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigError> {
         let mut robot: Robot = parse_toml(path, text)?;
+        robot.source = path.to_path_buf();
+        robot.validate()?;
+        Ok(robot)
+    }
+
+    /// Build and validate a robot asset from its parsed table (a scenario
+    /// document's); `text`, the file as read while the table is unedited,
+    /// places a type error on its line (see [`crate::error::from_table`]).
+    pub fn from_table(
+        path: &Path,
+        table: &toml::Table,
+        text: Option<&str>,
+    ) -> Result<Self, ConfigError> {
+        let mut robot: Robot = crate::error::from_table(path, table, text)?;
         robot.source = path.to_path_buf();
         robot.validate()?;
         Ok(robot)

@@ -1,6 +1,24 @@
 //! Scenario files: a TOML description of one experiment (path, initial
 //! conditions, gains, speed profile, rates, robot, floor, arena, sensor and
 //! the expectations `validate` checks). See docs/scenarios.md for every key.
+//!
+//! Loading is a compiler with three passes:
+//!
+//! 1. **Parse.** serde reads the table into one struct per section
+//!    (`[initial]`, `[controller]`, `[physics]`, `[robot]`, `[sensor]`,
+//!    `[arena]`, …); a key no section has is refused by name.
+//! 2. **Check.** Every number of the file goes through the parameter
+//!    registry's hard range first ([`crate::registry`], the one validator
+//!    of ranges), so a value no robot has is named by its own key before
+//!    anything is derived from it. Then each section validates itself in
+//!    the terms a range cannot state: [`Gains::validate`] and its siblings
+//!    beside their laws, [`SensorConfig::validate`] against the physics
+//!    clock, [`SpeedProfile::validate`], the arena's obstacles, the robot's
+//!    overrides re-checked as a robot ([`Robot::validate`]), …
+//! 3. **Assemble** the compiled [`Scenario`].
+//!
+//! The same compiler reads a file ([`Scenario::load`], [`Scenario::from_toml`])
+//! and an edited document ([`crate::document::ScenarioDocument::compile`]).
 
 use std::path::{Path as FsPath, PathBuf};
 use std::sync::Arc;
@@ -11,18 +29,19 @@ use crate::arena::ArenaTable;
 use crate::controller::{
     ControllerKind, ControllerState, Gains, Law, LawConfig, kanayama, pure_pursuit, samson,
 };
-use crate::error::{Checker, ConfigError, ConfigWarning, parse_toml};
+use crate::error::{Checker, ConfigError, ConfigWarning, from_table, parse_toml};
 use crate::geometry::Pose;
 use crate::log::LogSpec;
 use crate::open_loop::CommandSchedule;
 use crate::path::{Path, PathSpec};
 use crate::plant::twin::{ContactModel, TwinEnv};
 use crate::profile::SpeedProfile;
+use crate::registry::defaults;
 use crate::robot::Robot;
 use crate::schedule::{Clock, Ticker};
 use crate::sensor::SensorConfig;
 
-/// The file as written.
+/// The file as written: one struct per section.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct File {
@@ -34,10 +53,10 @@ struct File {
     seed: u64,
     /// Required unless the scenario is open loop (`[commands]`); then display only.
     path: Option<PathSpec>,
-    initial: Initial,
+    initial: InitialSection,
     /// Required unless the scenario is open loop (`[commands]`).
-    controller: Option<ControllerFile>,
-    robot: RobotFile,
+    controller: Option<ControllerSection>,
+    robot: RobotSection,
     /// An open-loop command schedule instead of the controller.
     #[serde(default)]
     commands: Option<CommandSchedule>,
@@ -47,7 +66,7 @@ struct File {
     #[serde(default)]
     sensor: SensorConfig,
     #[serde(default)]
-    physics: PhysicsFile,
+    physics: PhysicsSection,
     #[serde(default)]
     arena: ArenaTable,
     #[serde(default)]
@@ -58,9 +77,10 @@ struct File {
     tags: Vec<String>,
 }
 
+/// `[initial]`: the pose of P and the controller's states at t = 0.
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Initial {
+struct InitialSection {
     x: f64,
     y: f64,
     psi: f64,
@@ -70,17 +90,44 @@ struct Initial {
     omega_s: f64,
 }
 
+impl InitialSection {
+    /// The registry's ranges (positions inside the arena's ±10 km, angles
+    /// within ±100 rad, …); the pose and the controller's states.
+    fn validate(&self, c: &Checker<'_>) -> Result<(Pose, ControllerState), ConfigError> {
+        for (k, v) in [
+            ("initial.x", self.x),
+            ("initial.y", self.y),
+            ("initial.psi", self.psi),
+            ("initial.theta", self.theta),
+            ("initial.omega_s", self.omega_s),
+        ] {
+            c.param(k, v)?;
+        }
+        Ok((
+            Pose::new(self.x, self.y, self.psi),
+            ControllerState {
+                theta: self.theta,
+                omega_s: self.omega_s,
+            },
+        ))
+    }
+}
+
 /// Controller rate: a number of Hz, or "continuous" (kinematic plant only).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(untagged, expecting = "expected a rate in Hz or \"continuous\"")]
 pub enum RateSpec {
+    /// Sampled at this rate \[Hz\].
     Hz(f64),
+    /// `"continuous"`.
     Named(ContinuousWord),
 }
 
+/// The word `continuous` of [`RateSpec`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ContinuousWord {
+    /// Inside the plant's right-hand side.
     Continuous,
 }
 
@@ -93,9 +140,11 @@ pub enum ControlRate {
     Hz(f64),
 }
 
+/// `[controller]`: the law, every law's table, v_d(t), the rate and the
+/// geometry the controller assumes.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ControllerFile {
+struct ControllerSection {
     #[serde(default)]
     kind: ControllerKind,
     gains: Option<Gains>,
@@ -113,12 +162,83 @@ struct ControllerFile {
 }
 
 fn default_rate() -> RateSpec {
-    RateSpec::Hz(120.0)
+    RateSpec::Hz(defaults::CONTROLLER_RATE_HZ)
 }
 
+impl ControllerSection {
+    /// An open-loop scenario's: the paper's law at rest, never run.
+    fn open_loop() -> Self {
+        Self {
+            kind: ControllerKind::default(),
+            gains: Some(Gains::PAPER),
+            kanayama: Default::default(),
+            pure_pursuit: Default::default(),
+            samson: Default::default(),
+            speed: SpeedProfile::Constant(0.0),
+            rate_hz: default_rate(),
+            wheel_radius: None,
+            wheel_separation: None,
+        }
+    }
+
+    /// The selected law with its parameters. Every law's table is checked,
+    /// whichever `kind` is selected (their defaults too, pure pursuit's
+    /// look-ahead against this path), so that a `controller.kind` axis of a
+    /// sweep or a comparison never meets a bad table late.
+    fn law(&self, c: &Checker<'_>, path: &dyn Path) -> Result<LawConfig, ConfigError> {
+        let gains = match self.gains {
+            Some(g) => {
+                g.validate(c)?;
+                g
+            }
+            None if self.kind == ControllerKind::Maneuvering => {
+                return Err(c.err(
+                    "controller.gains",
+                    "missing: the maneuvering law needs `[controller.gains]` (gamma, k1, k2, k3)",
+                ));
+            }
+            None => Gains::PAPER,
+        };
+        self.kanayama.validate(c)?;
+        self.samson.validate(c)?;
+        self.pure_pursuit.validate(c, path)?;
+        Ok(match self.kind {
+            ControllerKind::Maneuvering => LawConfig::Maneuvering(gains),
+            ControllerKind::Kanayama => LawConfig::Kanayama(self.kanayama),
+            ControllerKind::PurePursuit => LawConfig::PurePursuit(self.pure_pursuit),
+            ControllerKind::Samson => LawConfig::Samson(self.samson),
+        })
+    }
+
+    /// The rate against the physics clock.
+    fn rate(&self, c: &Checker<'_>, clock: Clock) -> Result<ControlRate, ConfigError> {
+        Ok(match self.rate_hz {
+            RateSpec::Named(ContinuousWord::Continuous) => ControlRate::Continuous,
+            RateSpec::Hz(hz) => {
+                Ticker::new(clock, hz).map_err(|r| c.err("controller.rate_hz", r))?;
+                ControlRate::Hz(hz)
+            }
+        })
+    }
+
+    /// The r and B of eq. 39: the section's, else the asset's nominal ones.
+    fn geometry(&self, c: &Checker<'_>, nominal: &Robot) -> Result<(f64, f64), ConfigError> {
+        let r = match self.wheel_radius {
+            Some(r) => c.param("controller.wheel_radius", r)?,
+            None => nominal.geometry.wheel_radius,
+        };
+        let b = match self.wheel_separation {
+            Some(b) => c.param("controller.wheel_separation", b)?,
+            None => nominal.geometry.wheel_separation,
+        };
+        Ok((r, b))
+    }
+}
+
+/// `[robot]`: the asset and the scenario's overrides of it.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RobotFile {
+struct RobotSection {
     asset: PathBuf,
     #[serde(default)]
     payload: f64,
@@ -132,9 +252,66 @@ struct RobotFile {
     mass: Option<f64>,
 }
 
+impl RobotSection {
+    /// The physical robot: `nominal` (the asset) with the overrides, re-checked
+    /// in the robot's own terms and reported against the scenario `file`.
+    fn apply(&self, c: &Checker<'_>, nominal: &Robot, file: &FsPath) -> Result<Robot, ConfigError> {
+        let mut robot = nominal.clone();
+        // `wheel_radius` sets both wheels; the per-wheel keys then set one each.
+        let geo = &mut robot.geometry;
+        if let Some(r) = self.wheel_radius {
+            geo.wheel_radius = c.param("robot.wheel_radius", r)?;
+            geo.wheel_radius_left = None;
+            geo.wheel_radius_right = None;
+        }
+        if let Some(r) = self.wheel_radius_left {
+            geo.wheel_radius_left = Some(c.param("robot.wheel_radius_left", r)?);
+        }
+        if let Some(r) = self.wheel_radius_right {
+            geo.wheel_radius_right = Some(c.param("robot.wheel_radius_right", r)?);
+        }
+        if let Some(b) = self.wheel_separation {
+            robot.geometry.wheel_separation = c.param("robot.wheel_separation", b)?;
+        }
+        if let Some(m) = self.mass {
+            robot.inertia.mass = c.param("robot.mass", m)?;
+        }
+        c.param("robot.payload", self.payload)?;
+        c.param("robot.payload_x", self.payload_x)?;
+        if let Some(z) = self.payload_z {
+            c.param("robot.payload_z", z)?;
+        }
+        if self.payload > 0.0 {
+            let z = self.payload_z.unwrap_or(robot.inertia.com_z);
+            add_point_mass(&mut robot, self.payload, self.payload_x, z);
+        }
+        robot.source = file.to_path_buf();
+        robot
+            .validate()
+            .map_err(|e| c.err(&format!("robot ({})", e.key), e.reason))?;
+        Ok(robot)
+    }
+
+    /// The overrides outside the registry's plausible ranges.
+    fn plausibility(&self, c: &Checker<'_>, w: &mut Vec<ConfigWarning>) {
+        c.plausible(w, "robot.payload", self.payload);
+        for (k, v) in [
+            ("robot.mass", self.mass),
+            ("robot.wheel_radius", self.wheel_radius),
+            ("robot.wheel_radius_left", self.wheel_radius_left),
+            ("robot.wheel_radius_right", self.wheel_radius_right),
+        ] {
+            if let Some(v) = v {
+                c.plausible(w, k, v);
+            }
+        }
+    }
+}
+
+/// `[physics]`: the step, the floor and gravity, and the contact model.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct PhysicsFile {
+struct PhysicsSection {
     #[serde(default = "default_dt")]
     dt: f64,
     #[serde(default = "default_friction")]
@@ -146,16 +323,16 @@ struct PhysicsFile {
 }
 
 fn default_dt() -> f64 {
-    0.001
+    defaults::PHYSICS_DT
 }
 fn default_friction() -> f64 {
-    0.8
+    defaults::FRICTION
 }
 fn default_gravity() -> f64 {
-    9.81
+    defaults::GRAVITY
 }
 
-impl Default for PhysicsFile {
+impl Default for PhysicsSection {
     fn default() -> Self {
         Self {
             dt: default_dt(),
@@ -166,14 +343,49 @@ impl Default for PhysicsFile {
     }
 }
 
+impl PhysicsSection {
+    /// The physics clock (a whole number of nanoseconds per step; every rate
+    /// is checked against it), and μ and g against the registry's ranges.
+    fn validate(&self, c: &Checker<'_>) -> Result<Clock, ConfigError> {
+        c.param("physics.dt", self.dt)?;
+        let clock = Clock::from_seconds(self.dt).map_err(|r| c.err("physics.dt", r))?;
+        c.param("physics.friction", self.friction)?;
+        c.param("physics.gravity", self.gravity)?;
+        Ok(clock)
+    }
+
+    /// μ and g outside the registry's plausible ranges.
+    fn plausibility(&self, c: &Checker<'_>, w: &mut Vec<ConfigWarning>) {
+        c.plausible(w, "physics.friction", self.friction);
+        c.plausible(w, "physics.gravity", self.gravity);
+    }
+}
+
 /// A threshold `validate` checks: `metric` within `[min, max]`.
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Expectation {
     /// Dotted metric name, e.g. `twin.settling_time_s` or `deviation.max_position_m`.
     pub metric: String,
+    /// The least value allowed.
     pub min: Option<f64>,
+    /// The largest value allowed.
     pub max: Option<f64>,
+}
+
+impl Expectation {
+    /// At least one bound, each finite; `k` is its index in `[[expect]]`.
+    pub fn validate(&self, c: &Checker<'_>, k: usize) -> Result<(), ConfigError> {
+        if self.min.is_none() && self.max.is_none() {
+            return Err(c.err(&format!("expect[{k}]"), "needs `min`, `max` or both"));
+        }
+        for (w, v) in [("min", self.min), ("max", self.max)] {
+            if let Some(v) = v {
+                c.finite(&format!("expect[{k}].{w}"), v)?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Monte Carlo settings of a noisy scenario.
@@ -184,36 +396,56 @@ pub struct MonteCarlo {
     pub seeds: u32,
 }
 
+impl MonteCarlo {
+    /// The registry's range of `monte_carlo.seeds` (at least one).
+    pub fn validate(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
+        c.param("monte_carlo.seeds", self.seeds as f64).map(|_| ())
+    }
+}
+
 /// A validated scenario, ready to run.
 #[derive(Debug, Clone)]
 pub struct Scenario {
+    /// The `name` key, else the file's stem.
     pub name: String,
+    /// The `description` key.
     pub description: String,
+    /// The file it was read from (or the document's path).
     pub source: PathBuf,
+    /// Simulated time \[s\].
     pub duration: f64,
+    /// Seed of the sensor noise.
     pub seed: u64,
+    /// `[path]` as written.
     pub path_spec: PathSpec,
+    /// The path, built.
     pub path: Arc<dyn Path>,
+    /// P at t = 0.
     pub initial_pose: Pose,
+    /// θ(0) and ω_s(0).
     pub initial_state: ControllerState,
-    /// The maneuvering law's gains (the paper's Table I when the file gives
-    /// none, which it may only for another `kind`).
-    pub gains: Gains,
-    /// The law `[controller] kind` selects, with every law's parameters.
+    /// The law `[controller] kind` selects, with its parameters.
     pub law: LawConfig,
+    /// v_d(t).
     pub speed: SpeedProfile,
+    /// Continuous or sampled at a rate.
     pub control_rate: ControlRate,
     /// The r and B the controller uses in eq. 39.
     pub controller_wheel_radius: f64,
+    /// See [`Scenario::controller_wheel_radius`].
     pub controller_wheel_separation: f64,
     /// The physical robot (asset plus the scenario's overrides).
     pub robot: Robot,
     /// The asset's geometry, what the robot believes: its odometry integrates
     /// the encoders with these wheel radii and this separation.
     pub nominal_geometry: crate::robot::Geometry,
+    /// `[sensor]`.
     pub sensor: SensorConfig,
+    /// Everything that is not the robot: step, floor, gravity, arena.
     pub env: TwinEnv,
+    /// `[[expect]]`.
     pub expect: Vec<Expectation>,
+    /// `[monte_carlo]`.
     pub monte_carlo: Option<MonteCarlo>,
     /// Free-form labels; `fast` marks the subset `validate --fast` (and `cargo test`) runs.
     pub tags: Vec<String>,
@@ -223,6 +455,16 @@ pub struct Scenario {
     pub commands: Option<CommandSchedule>,
     /// `[log]`: how replay and calibration read a log with this scenario.
     pub log: LogSpec,
+}
+
+/// A parsed file for the compiler: its path (errors name it; a scenario's
+/// anchors the relative asset path), its table, and its text while the
+/// table is the file as read (a type error is then placed on its line).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Source<'a> {
+    pub path: &'a FsPath,
+    pub table: &'a toml::Table,
+    pub text: Option<&'a str>,
 }
 
 impl Scenario {
@@ -236,25 +478,30 @@ impl Scenario {
     /// Parse and validate scenario text; `path` names the file in errors and
     /// anchors the relative robot asset path.
     pub fn from_toml(path: &FsPath, text: &str) -> Result<Self, ConfigError> {
-        let f: File = parse_toml(path, text)?;
-        // The same text as a tree, for the registry's hard ranges.
-        let raw: toml::Table = parse_toml(path, text)?;
+        let table: toml::Table = parse_toml(path, text)?;
+        let text = crate::error::checked_text(path, text)?;
+        Self::compile(
+            Source {
+                path,
+                table: &table,
+                text: Some(text),
+            },
+            None,
+        )
+    }
+
+    /// The compiler: `src` parsed into its sections, checked and assembled.
+    /// `asset`, when it is the file `[robot] asset` names, is used instead
+    /// of reading that file.
+    pub(crate) fn compile(src: Source<'_>, asset: Option<Source<'_>>) -> Result<Self, ConfigError> {
+        let path = src.path;
+        let f: File = from_table(path, src.table, src.text)?;
         let c = Checker::new(path);
         // Every number against the registry's hard range first: a value no
         // robot has is named by its own key before anything is derived from it.
-        c.params_in("", &raw)?;
-        let name = match &f.name {
-            Some(n) if n.trim().is_empty() => return Err(c.err("name", "must not be empty")),
-            Some(n) if n.contains(['/', '\\']) => {
-                return Err(c.err("name", "must not contain path separators"));
-            }
-            Some(n) => n.clone(),
-            None => path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "scenario".into()),
-        };
-        c.positive("duration", f.duration)?;
+        c.params_in("", src.table)?;
+        let name = scenario_name(&c, f.name.as_deref(), path)?;
+        c.param("duration", f.duration)?;
 
         let (path_spec, controller) = match (f.path, f.controller, &f.commands) {
             (Some(p), Some(ctl), None) => (p, ctl),
@@ -270,17 +517,7 @@ impl Scenario {
                     start: [f.initial.x, f.initial.y],
                     heading: f.initial.psi,
                 }),
-                ControllerFile {
-                    kind: ControllerKind::default(),
-                    gains: Some(Gains::PAPER),
-                    kanayama: Default::default(),
-                    pure_pursuit: Default::default(),
-                    samson: Default::default(),
-                    speed: SpeedProfile::Constant(0.0),
-                    rate_hz: default_rate(),
-                    wheel_radius: None,
-                    wheel_separation: None,
-                },
+                ControllerSection::open_loop(),
             ),
             (None, _, None) => {
                 return Err(c.err(
@@ -301,147 +538,45 @@ impl Scenario {
         })?;
         let path_arc: Arc<dyn Path> = Arc::from(built);
 
-        let i = f.initial;
-        for (k, v) in [
-            ("x", i.x),
-            ("y", i.y),
-            ("psi", i.psi),
-            ("theta", i.theta),
-            ("omega_s", i.omega_s),
-        ] {
-            c.finite(&format!("initial.{k}"), v)?;
-        }
-
-        let ctl = &controller;
-        let g = match ctl.gains {
-            Some(g) => {
-                c.positive("controller.gains.gamma", g.gamma)?;
-                c.positive("controller.gains.k1", g.k1)?;
-                c.positive("controller.gains.k2", g.k2)?;
-                c.positive("controller.gains.k3", g.k3)?;
-                g
-            }
-            None if ctl.kind == ControllerKind::Maneuvering => {
-                return Err(c.err(
-                    "controller.gains",
-                    "missing: the maneuvering law needs `[controller.gains]` (gamma, k1, k2, k3)",
-                ));
-            }
-            None => Gains::PAPER,
-        };
-        let law = LawConfig {
-            kind: ctl.kind,
-            maneuvering: g,
-            kanayama: ctl.kanayama,
-            pure_pursuit: ctl.pure_pursuit,
-            samson: ctl.samson,
-        };
-        check_law(&c, &law, path_arc.as_ref())?;
+        let (initial_pose, initial_state) = f.initial.validate(&c)?;
+        let law = controller.law(&c, path_arc.as_ref())?;
         controller
             .speed
             .validate()
             .map_err(|r| c.err("controller.speed", r))?;
 
         // Physics clock first: every rate is checked against it.
-        let clock = Clock::from_seconds(f.physics.dt).map_err(|r| c.err("physics.dt", r))?;
-        if f.physics.dt > 0.01 {
-            return Err(c.err(
-                "physics.dt",
-                format!("{} s is too coarse for the twin (≤ 0.01 s)", f.physics.dt),
-            ));
-        }
-        let control_rate = match controller.rate_hz {
-            RateSpec::Named(ContinuousWord::Continuous) => ControlRate::Continuous,
-            RateSpec::Hz(hz) => {
-                Ticker::new(clock, hz).map_err(|r| c.err("controller.rate_hz", r))?;
-                ControlRate::Hz(hz)
-            }
-        };
-        c.non_negative("physics.friction", f.physics.friction)?;
-        c.positive("physics.gravity", f.physics.gravity)?;
+        let clock = f.physics.validate(&c)?;
+        let control_rate = controller.rate(&c, clock)?;
         let arena = f.arena.build(&c)?;
-
-        let s = &f.sensor;
-        Ticker::new(clock, s.rate_hz).map_err(|r| c.err("sensor.rate_hz", r))?;
-        c.non_negative("sensor.latency", s.latency)?;
-        if s.latency > 1.0 {
-            return Err(c.err(
-                "sensor.latency",
-                format!("{} s is more than a second", s.latency),
-            ));
-        }
-        c.non_negative("sensor.noise_xy", s.noise_xy)?;
-        c.non_negative("sensor.noise_psi", s.noise_psi)?;
+        f.sensor.validate(&c, clock)?;
 
         // The robot: the asset, relative to the scenario file, then overrides.
         let base = path.parent().unwrap_or(FsPath::new("."));
         let asset_path = base.join(&f.robot.asset);
-        if !asset_path.is_file() {
-            return Err(c.err(
-                "robot.asset",
-                format!("robot file {} does not exist", asset_path.display()),
-            ));
-        }
-        let nominal = Robot::load(&asset_path)?;
-        let mut robot = nominal.clone();
-        let rf = &f.robot;
-        // `wheel_radius` sets both wheels; the per-wheel keys then set one each.
-        let geo = &mut robot.geometry;
-        if let Some(r) = rf.wheel_radius {
-            geo.wheel_radius = c.positive("robot.wheel_radius", r)?;
-            geo.wheel_radius_left = None;
-            geo.wheel_radius_right = None;
-        }
-        if let Some(r) = rf.wheel_radius_left {
-            geo.wheel_radius_left = Some(c.positive("robot.wheel_radius_left", r)?);
-        }
-        if let Some(r) = rf.wheel_radius_right {
-            geo.wheel_radius_right = Some(c.positive("robot.wheel_radius_right", r)?);
-        }
-        if let Some(b) = rf.wheel_separation {
-            robot.geometry.wheel_separation = c.positive("robot.wheel_separation", b)?;
-        }
-        if let Some(m) = rf.mass {
-            robot.inertia.mass = c.positive("robot.mass", m)?;
-        }
-        c.non_negative("robot.payload", rf.payload)?;
-        c.finite("robot.payload_x", rf.payload_x)?;
-        if let Some(z) = rf.payload_z {
-            c.non_negative("robot.payload_z", z)?;
-        }
-        if rf.payload > 0.0 {
-            let z = rf.payload_z.unwrap_or(robot.inertia.com_z);
-            add_point_mass(&mut robot, rf.payload, rf.payload_x, z);
-        }
-        // Overrides are re-checked in the robot's own terms, reported against the scenario.
-        robot.source = path.to_path_buf();
-        robot
-            .validate()
-            .map_err(|e| c.err(&format!("robot ({})", e.key), e.reason))?;
-
-        let controller_wheel_radius = match controller.wheel_radius {
-            Some(r) => c.positive("controller.wheel_radius", r)?,
-            None => nominal.geometry.wheel_radius,
+        let nominal = match asset {
+            Some(a) if a.path == asset_path => Robot::from_table(a.path, a.table, a.text)?,
+            _ => {
+                if !asset_path.is_file() {
+                    return Err(c.err(
+                        "robot.asset",
+                        format!("robot file {} does not exist", asset_path.display()),
+                    ));
+                }
+                Robot::load(&asset_path)?
+            }
         };
-        let controller_wheel_separation = match controller.wheel_separation {
-            Some(b) => c.positive("controller.wheel_separation", b)?,
-            None => nominal.geometry.wheel_separation,
-        };
+        let robot = f.robot.apply(&c, &nominal, path)?;
+        let (controller_wheel_radius, controller_wheel_separation) =
+            controller.geometry(&c, &nominal)?;
         Ticker::new(clock, robot.wheel_speed_loop.rate_hz)
             .map_err(|r| ConfigError::new(&asset_path, "wheel_speed_loop.rate_hz", r))?;
 
         for (k, e) in f.expect.iter().enumerate() {
-            if e.min.is_none() && e.max.is_none() {
-                return Err(c.err(&format!("expect[{k}]"), "needs `min`, `max` or both"));
-            }
-            for (w, v) in [("min", e.min), ("max", e.max)] {
-                if let Some(v) = v {
-                    c.finite(&format!("expect[{k}].{w}"), v)?;
-                }
-            }
+            e.validate(&c, k)?;
         }
-        if f.monte_carlo.is_some_and(|mc| mc.seeds == 0) {
-            return Err(c.err("monte_carlo.seeds", "must be ≥ 1"));
+        if let Some(mc) = &f.monte_carlo {
+            mc.validate(&c)?;
         }
         let control_rate = match &f.commands {
             Some(cmds) => {
@@ -457,19 +592,8 @@ impl Scenario {
         // against it (the registry's plausible ranges).
         let mut plausibility = nominal.warnings();
         let w = &mut plausibility;
-        c.plausible(w, "physics.friction", f.physics.friction);
-        c.plausible(w, "physics.gravity", f.physics.gravity);
-        c.plausible(w, "robot.payload", rf.payload);
-        for (k, v) in [
-            ("robot.mass", rf.mass),
-            ("robot.wheel_radius", rf.wheel_radius),
-            ("robot.wheel_radius_left", rf.wheel_radius_left),
-            ("robot.wheel_radius_right", rf.wheel_radius_right),
-        ] {
-            if let Some(v) = v {
-                c.plausible(w, k, v);
-            }
-        }
+        f.physics.plausibility(&c, w);
+        f.robot.plausibility(&c, w);
         c.plausible(w, "controller.speed", controller.speed.max_abs());
         c.plausible(w, "sensor.noise_xy", f.sensor.noise_xy);
 
@@ -482,12 +606,8 @@ impl Scenario {
             seed: f.seed,
             path_spec,
             path: path_arc,
-            initial_pose: Pose::new(i.x, i.y, i.psi),
-            initial_state: ControllerState {
-                theta: i.theta,
-                omega_s: i.omega_s,
-            },
-            gains: g,
+            initial_pose,
+            initial_state,
             law,
             speed: controller.speed,
             control_rate,
@@ -534,30 +654,24 @@ impl Scenario {
     }
 }
 
-/// Every baseline's parameters, whichever law is selected.
-fn check_law(c: &Checker, law: &LawConfig, path: &dyn Path) -> Result<(), ConfigError> {
-    let k = &law.kanayama;
-    c.positive("controller.kanayama.k_x", k.k_x)?;
-    c.positive("controller.kanayama.k_y", k.k_y)?;
-    c.positive("controller.kanayama.k_psi", k.k_psi)?;
-    let s = &law.samson;
-    c.positive("controller.samson.k_d", s.k_d)?;
-    c.positive("controller.samson.k_psi", s.k_psi)?;
-    let pp = &law.pure_pursuit;
-    c.positive("controller.pure_pursuit.lookahead", pp.lookahead)?;
-    let extent = crate::path::extent(path);
-    if pp.lookahead >= extent {
-        return Err(c.err(
-            "controller.pure_pursuit.lookahead",
-            format!(
-                "{} m is larger than the path: no two of its points are farther apart than {extent:.3} m",
-                pp.lookahead
-            ),
-        ));
+/// The `name` key (one folder name: outputs are written under it), else the
+/// file's stem.
+fn scenario_name(
+    c: &Checker<'_>,
+    name: Option<&str>,
+    path: &FsPath,
+) -> Result<String, ConfigError> {
+    match name {
+        Some(n) if n.trim().is_empty() => Err(c.err("name", "must not be empty")),
+        Some(n) if n.contains(['/', '\\']) => {
+            Err(c.err("name", "must not contain path separators"))
+        }
+        Some(n) => Ok(n.to_string()),
+        None => Ok(path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scenario".into())),
     }
-    c.positive("controller.pure_pursuit.min_radius", pp.min_radius)?;
-    c.non_negative("controller.pure_pursuit.min_speed", pp.min_speed)?;
-    Ok(())
 }
 
 /// Add a point mass on the centre line at body x and height z, moving the

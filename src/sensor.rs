@@ -8,6 +8,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use serde::Deserialize;
 
+use crate::error::{Checker, ConfigError};
 use crate::geometry::{Pose, wrap_angle};
 use crate::schedule::{Clock, Ticker};
 
@@ -30,7 +31,7 @@ pub struct SensorConfig {
 }
 
 fn default_rate() -> f64 {
-    120.0
+    crate::registry::defaults::SENSOR_RATE_HZ
 }
 
 impl Default for SensorConfig {
@@ -45,6 +46,18 @@ impl Default for SensorConfig {
 }
 
 impl SensorConfig {
+    /// The section's values against the registry's ranges, and its rate
+    /// against the physics clock (a whole number of physics steps between
+    /// frames).
+    pub fn validate(&self, c: &Checker<'_>, clock: Clock) -> Result<(), ConfigError> {
+        Ticker::new(clock, self.rate_hz).map_err(|r| c.err("sensor.rate_hz", r))?;
+        c.param("sensor.latency", self.latency)?;
+        c.param("sensor.noise_xy", self.noise_xy)?;
+        c.param("sensor.noise_psi", self.noise_psi)?;
+        Ok(())
+    }
+
+    /// Whether either standard deviation is above zero.
     pub fn is_noisy(&self) -> bool {
         self.noise_xy > 0.0 || self.noise_psi > 0.0
     }

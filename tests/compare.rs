@@ -102,7 +102,7 @@ fn the_along_path_lag_is_the_integral_of_the_speed_assignment_state() {
     assert!(kan.abs() < 1e-3, "kanayama lag {kan} m");
 
     let sc = garcia_twin::scenario::Scenario::load(&shipped("paper")).unwrap();
-    assert_eq!(sc.law.kind, ControllerKind::Maneuvering);
+    assert_eq!(sc.law.kind(), ControllerKind::Maneuvering);
     let tr = run(&sc, Model::Kinematic);
     let s = &tr.samples;
     let deficit: f64 = s

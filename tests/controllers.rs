@@ -7,7 +7,7 @@ use std::f64::consts::FRAC_PI_2;
 use std::sync::Arc;
 
 use common::*;
-use garcia_twin::controller::{ControllerKind, ControllerState};
+use garcia_twin::controller::{ControllerKind, ControllerState, LawConfig, pure_pursuit};
 use garcia_twin::geometry::Pose;
 use garcia_twin::metrics::Summary;
 use garcia_twin::path::PathSpec;
@@ -15,8 +15,15 @@ use garcia_twin::scenario::{ControlRate, Scenario};
 use garcia_twin::sim::{Model, Trace};
 
 fn with_kind(mut sc: Scenario, kind: ControllerKind) -> Scenario {
-    sc.law.kind = kind;
+    sc.law = LawConfig::with_defaults(kind);
     sc
+}
+
+/// Pure pursuit's parameters of a scenario that runs it.
+fn pp(sc: &mut Scenario) -> &mut pure_pursuit::Params {
+    sc.law
+        .pure_pursuit_params_mut()
+        .expect("a pure-pursuit scenario")
 }
 
 fn continuous(kind: ControllerKind) -> Scenario {
@@ -56,7 +63,7 @@ fn kanayama_lyapunov_oracle_along_the_continuous_paper_run() {
     );
     assert_non_increasing(&tr, "kanayama");
     // V really is Kanayama's function of the recorded errors.
-    let g = sc.law.kanayama;
+    let g = *sc.law.kanayama_gains().unwrap();
     for r in tr.samples.iter().step_by(997) {
         let c = &r.control;
         let v = 0.5 * (c.x_e * c.x_e + c.y_e * c.y_e) + (1.0 - c.psi_e.cos()) / g.k_y;
@@ -87,7 +94,7 @@ fn samson_lyapunov_oracle_along_the_continuous_paper_run() {
     assert_non_increasing(&tr, "samson");
     // V from the recorded geometry: d = distance to the closest point (signed
     // by the side), ψ̃ = −ψ_e; the reference is the closest point.
-    let g = sc.law.samson;
+    let g = *sc.law.samson_gains().unwrap();
     for r in tr.samples.iter().step_by(997) {
         let c = &r.control;
         let d = (r.pose.x - c.reference.x).hypot(r.pose.y - c.reference.y);
@@ -153,8 +160,8 @@ fn pure_pursuit_curvature_on_hand_placed_goal_points() {
         heading: 0.0,
     };
     let mut sc = on_path(paper(), line);
-    sc.law.kind = ControllerKind::PurePursuit;
-    sc.law.pure_pursuit.lookahead = 0.1;
+    sc.law = LawConfig::with_defaults(ControllerKind::PurePursuit);
+    pp(&mut sc).lookahead = 0.1;
     // 6 cm right of the x axis, heading along it: the goal is (1.08, 0) at
     // distance L = 0.1 m, y_g = 0.06 m, κ = 2 · 0.06 / 0.1² = 12 1/m.
     let o = law_output(&sc, Pose::new(1.0, -0.06, 0.0), 1.0);
@@ -178,10 +185,10 @@ fn pure_pursuit_curvature_on_hand_placed_goal_points() {
     assert!((o.omega - 0.25 * 4.0).abs() < 1e-9, "ω = {}", o.omega);
     // Regulated (Nav2): r = 1/12 m < r_min = 0.9 m scales v to v_d r / r_min,
     // floored at min_speed (0.25 m/s by default: no effect at v_d = 0.25).
-    sc.law.pure_pursuit.regulate = true;
+    pp(&mut sc).regulate = true;
     let o = law_output(&sc, Pose::new(1.0, -0.06, 0.0), 1.0);
     assert!((o.v - 0.25).abs() < 1e-15);
-    sc.law.pure_pursuit.min_speed = 0.0;
+    pp(&mut sc).min_speed = 0.0;
     let o = law_output(&sc, Pose::new(1.0, -0.06, 0.0), 1.0);
     let v = 0.25 * (1.0 / 12.0) / 0.9;
     assert!(
@@ -198,8 +205,8 @@ fn pure_pursuit_curvature_on_hand_placed_goal_points() {
             center: [0.0, 0.0],
         },
     );
-    sc.law.kind = ControllerKind::PurePursuit;
-    sc.law.pure_pursuit.lookahead = 0.5;
+    sc.law = LawConfig::with_defaults(ControllerKind::PurePursuit);
+    pp(&mut sc).lookahead = 0.5;
     let o = law_output(&sc, Pose::new(1.0, 0.0, FRAC_PI_2), 0.0);
     assert!((o.omega - 0.25).abs() < 1e-9, "ω = {}", o.omega);
 }
@@ -218,8 +225,8 @@ fn pure_pursuit_converges_onto_a_circle_of_radius_at_least_the_lookahead() {
                 center: [0.0, 0.0],
             },
         );
-        sc.law.kind = ControllerKind::PurePursuit;
-        sc.law.pure_pursuit.lookahead = l;
+        sc.law = LawConfig::with_defaults(ControllerKind::PurePursuit);
+        pp(&mut sc).lookahead = l;
         sc.control_rate = ControlRate::Continuous;
         sc.initial_pose = Pose::new(1.4, 0.0, FRAC_PI_2 + 0.3);
         // The error decays like e^{−s/L} in the distance s travelled.
@@ -256,7 +263,7 @@ fn pure_pursuit_converges_onto_a_circle_of_radius_at_least_the_lookahead() {
 #[test]
 fn pure_pursuit_cuts_the_figure_eights_corners_within_the_derived_bound() {
     let sc = continuous(ControllerKind::PurePursuit);
-    let l = sc.law.pure_pursuit.lookahead;
+    let l = sc.law.pure_pursuit_params().unwrap().lookahead;
     let path = sc.path.as_ref();
     // κ̄ − κ over one period, on a fine grid of θ.
     let n = 4000;
@@ -435,10 +442,10 @@ fn bad_controller_choices_name_the_file_key_and_reason() {
         &(kind("samson").replace(gains, "") + "\n[controller.samson]\nk_d = 2.0\n"),
     )
     .unwrap();
-    assert_eq!(sc.law.kind, ControllerKind::Samson);
-    assert_eq!(sc.law.samson.k_d, 2.0);
+    assert_eq!(sc.law.kind(), ControllerKind::Samson);
+    assert_eq!(sc.law.samson_gains().unwrap().k_d, 2.0);
     assert_eq!(
-        sc.law.samson.k_psi,
+        sc.law.samson_gains().unwrap().k_psi,
         garcia_twin::controller::samson::Gains::DEFAULT.k_psi
     );
 }
@@ -488,7 +495,11 @@ fn tune_fair_defaults() {
             for k_y in [4.0, 6.0, 8.0, 10.0, 12.0, 16.0] {
                 for k_psi in [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0] {
                     let mut sc = continuous(ControllerKind::Kanayama);
-                    sc.law.kanayama = garcia_twin::controller::kanayama::Gains { k_x, k_y, k_psi };
+                    sc.law = LawConfig::Kanayama(garcia_twin::controller::kanayama::Gains {
+                        k_x,
+                        k_y,
+                        k_psi,
+                    });
                     c.push((format!("k_x {k_x} k_y {k_y} k_psi {k_psi}"), sc));
                 }
             }
@@ -500,7 +511,7 @@ fn tune_fair_defaults() {
         for k_d in [2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 16.0, 20.0] {
             for k_psi in [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0] {
                 let mut sc = continuous(ControllerKind::Samson);
-                sc.law.samson = garcia_twin::controller::samson::Gains { k_d, k_psi };
+                sc.law = LawConfig::Samson(garcia_twin::controller::samson::Gains { k_d, k_psi });
                 c.push((format!("k_d {k_d} k_psi {k_psi}"), sc));
             }
         }
@@ -511,7 +522,7 @@ fn tune_fair_defaults() {
         for i in 5..=30 {
             let l = i as f64 / 100.0;
             let mut sc = continuous(ControllerKind::PurePursuit);
-            sc.law.pure_pursuit.lookahead = l;
+            pp(&mut sc).lookahead = l;
             c.push((format!("lookahead {l}"), sc));
         }
         pick("pure_pursuit", c);

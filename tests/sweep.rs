@@ -116,7 +116,7 @@ zip = "start"
         assert!(seen.insert(format!("{k1} {x} {mu}")));
         // The variant's scenario carries the values.
         let sc = plan.scenario(v).unwrap();
-        assert_eq!(sc.gains.k1, k1);
+        assert_eq!(sc.law.maneuvering_gains().unwrap().k1, k1);
         assert_eq!(sc.initial_pose.x, x);
         assert_eq!(sc.initial_pose.y, y);
         assert_eq!(sc.env.friction, mu);

@@ -125,6 +125,15 @@ pub struct Fitted {
     pub value: f64,
 }
 
+impl Fitted {
+    /// Where the value of a scenario key goes, in the registry's words
+    /// ("set `[sensor] latency = 0.0123` in your scenario (not an asset
+    /// key)"); `None` for an asset key, which the calibrated asset holds.
+    pub fn scenario_setting(&self) -> Option<String> {
+        crate::registry::find(&self.key)?.scenario_setting(self.value)
+    }
+}
+
 /// The calibration report (`calibrate --json`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Calibration {
@@ -584,7 +593,7 @@ pub fn calibrate(
         .enumerate()
         .map(|(j, k)| Fitted {
             key: k.key.into(),
-            unit: k.unit.into(),
+            unit: k.unit().into(),
             start: p0[j],
             fitted: fitted[j],
             std: analysis.std[j],

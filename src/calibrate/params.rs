@@ -1,7 +1,13 @@
 //! The parameters `calibrate` can fit: numeric asset keys and two scenario
 //! keys (the sensor latency and the floor friction), each read from and
 //! written to a [`ReplayModel`] (the model, never the state).
+//!
+//! The keys are the parameter registry's ([`crate::registry`]): the unit, the
+//! doc line, the file a key lives in and its hard range are the registry's.
+//! What is calibration's own is kept here: how a key moves in the
+//! optimiser's coordinates ([`Scale`]) and where it sits in the model.
 
+use crate::registry::{self, Home};
 use crate::replay::ReplayModel;
 
 /// How a parameter moves in the optimiser's coordinates.
@@ -16,23 +22,20 @@ pub enum Scale {
 /// One fittable key.
 #[derive(Debug, Clone, Copy)]
 pub struct Param {
-    /// Dotted name as in the asset (`motor.resistance`) or the scenario (`sensor.latency`).
+    /// The registry's key, as in the asset (`motor.resistance`) or the
+    /// scenario (`sensor.latency`).
     pub key: &'static str,
-    pub unit: &'static str,
+    /// How it moves in the optimiser's coordinates.
     pub scale: Scale,
-    /// True for asset keys (written to the calibrated asset), false for scenario keys.
-    pub in_asset: bool,
     get: fn(&ReplayModel) -> Option<f64>,
     set: fn(&mut ReplayModel, f64),
 }
 
 macro_rules! asset_key {
-    ($key:literal, $unit:literal, $($field:ident).+) => {
+    ($key:literal, $($field:ident).+) => {
         Param {
             key: $key,
-            unit: $unit,
             scale: Scale::Log,
-            in_asset: true,
             get: |m| Some(m.robot.$($field).+),
             set: |m, v| m.robot.$($field).+ = v,
         }
@@ -43,9 +46,7 @@ macro_rules! asset_key {
 pub const PARAMS: &[Param] = &[
     Param {
         key: "geometry.wheel_radius",
-        unit: "m",
         scale: Scale::Log,
-        in_asset: true,
         get: |m| Some(m.robot.geometry.wheel_radius),
         // Both wheels: per-wheel radii, if set, scale with it.
         set: |m, v| {
@@ -62,72 +63,81 @@ pub const PARAMS: &[Param] = &[
     },
     Param {
         key: "geometry.wheel_radius_left",
-        unit: "m",
         scale: Scale::Log,
-        in_asset: true,
         get: |m| Some(m.robot.wheel_radii()[0]),
         set: |m, v| m.robot.geometry.wheel_radius_left = Some(v),
     },
     Param {
         key: "geometry.wheel_radius_right",
-        unit: "m",
         scale: Scale::Log,
-        in_asset: true,
         get: |m| Some(m.robot.wheel_radii()[1]),
         set: |m, v| m.robot.geometry.wheel_radius_right = Some(v),
     },
-    asset_key!("geometry.wheel_separation", "m", geometry.wheel_separation),
-    asset_key!("motor.resistance", "Ω", motor.resistance),
-    asset_key!("motor.torque_constant", "N m/A", motor.torque_constant),
+    asset_key!("geometry.wheel_separation", geometry.wheel_separation),
+    asset_key!("motor.resistance", motor.resistance),
+    asset_key!("motor.torque_constant", motor.torque_constant),
     Param {
         key: "motor.current_limit",
-        unit: "A",
         scale: Scale::Log,
-        in_asset: true,
         get: |m| m.robot.motor.current_limit,
         set: |m, v| m.robot.motor.current_limit = Some(v),
     },
-    asset_key!("inertia.mass", "kg", inertia.mass),
-    asset_key!("inertia.yaw_inertia", "kg m²", inertia.yaw_inertia),
+    asset_key!("inertia.mass", inertia.mass),
+    asset_key!("inertia.yaw_inertia", inertia.yaw_inertia),
     Param {
         key: "wheels.caster_rolling_resistance",
-        unit: "",
         scale: Scale::Linear {
             step: 0.005,
             lo: 0.0,
             hi: 0.5,
         },
-        in_asset: true,
         get: |m| Some(m.robot.wheels.caster_rolling_resistance),
         set: |m, v| m.robot.wheels.caster_rolling_resistance = v,
     },
-    asset_key!("wheel_speed_loop.kp", "V s/rad", wheel_speed_loop.kp),
-    asset_key!("wheel_speed_loop.ki", "V/rad", wheel_speed_loop.ki),
+    asset_key!("wheel_speed_loop.kp", wheel_speed_loop.kp),
+    asset_key!("wheel_speed_loop.ki", wheel_speed_loop.ki),
     Param {
         key: "sensor.latency",
-        unit: "s",
         // A negative lower bound keeps a start at zero latency off the bound,
-        // where the optimisers would see a one-sided cost.
+        // where the optimisers would see a one-sided cost (so this box goes
+        // past the registry's hard range, which starts at 0 s).
         scale: Scale::Linear {
             step: 0.01,
             lo: -0.1,
             hi: 0.5,
         },
-        in_asset: false,
         get: |m| Some(m.latency),
         set: |m, v| m.latency = v,
     },
     Param {
         key: "physics.friction",
-        unit: "",
         scale: Scale::Log,
-        in_asset: false,
         get: |m| Some(m.env.friction),
         set: |m, v| m.env.friction = v,
     },
 ];
 
 impl Param {
+    /// The key's registry entry: unit, doc line, file and hard range.
+    pub fn registry(&self) -> &'static registry::Param {
+        registry::find(self.key).expect("every calibratable key is a registry key (tested)")
+    }
+
+    /// SI unit, the registry's ("" for a pure number).
+    pub fn unit(&self) -> &'static str {
+        self.registry().unit
+    }
+
+    /// What it is, the registry's doc line.
+    pub fn doc(&self) -> &'static str {
+        self.registry().doc
+    }
+
+    /// True for asset keys (written to the calibrated asset), false for scenario keys.
+    pub fn in_asset(&self) -> bool {
+        self.registry().home == Home::Asset
+    }
+
     /// The value in `m` (`None`: the asset leaves it unset, e.g. no current limit).
     pub fn get(&self, m: &ReplayModel) -> Option<f64> {
         (self.get)(m)
@@ -142,10 +152,15 @@ impl Param {
         self.key.rsplit('.').next().unwrap_or(self.key)
     }
 
-    /// Bounds around the starting value `p0`.
+    /// Bounds around the starting value `p0`: a factor of 4 either way,
+    /// inside the registry's hard range, for a [`Scale::Log`] key; the
+    /// scale's own box for a [`Scale::Linear`] one.
     pub fn bounds(&self, p0: f64) -> (f64, f64) {
         match self.scale {
-            Scale::Log => (p0 / 4.0, p0 * 4.0),
+            Scale::Log => {
+                let r = self.registry();
+                ((p0 / 4.0).max(r.min.value), (p0 * 4.0).min(r.max.value))
+            }
             Scale::Linear { lo, hi, .. } => (lo, hi),
         }
     }

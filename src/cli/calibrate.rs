@@ -115,16 +115,8 @@ pub(super) fn cmd_calibrate(a: &CalibrateArgs) -> anyhow::Result<ExitCode> {
         out!("{}", cal.human());
         outln!("  calibrated asset: {}", out.display());
         for p in cal.parameters.iter().filter(|p| p.identifiable) {
-            match p.key.as_str() {
-                "sensor.latency" => outln!(
-                    "  set `[sensor] latency = {:.4}` in your scenario (not an asset key)",
-                    p.value
-                ),
-                "physics.friction" => outln!(
-                    "  set `[physics] friction = {:.4}` in your scenario (not an asset key)",
-                    p.value
-                ),
-                _ => {}
+            if let Some(line) = p.scenario_setting() {
+                outln!("  {line}");
             }
         }
         if logs.iter().any(|l| l.wheels.is_none()) {

@@ -40,6 +40,7 @@
 use serde::Deserialize;
 
 use super::{ControllerState, LawOutput, PostureError};
+use crate::error::{Checker, ConfigError};
 use crate::geometry::Pose;
 use crate::path::Path;
 
@@ -65,6 +66,16 @@ impl Gains {
 impl Default for Gains {
     fn default() -> Self {
         Self::DEFAULT
+    }
+}
+
+impl Gains {
+    /// K_x, K_y, K_ψ against the registry's ranges (`controller.kanayama.*`).
+    pub fn validate(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
+        c.param("controller.kanayama.k_x", self.k_x)?;
+        c.param("controller.kanayama.k_y", self.k_y)?;
+        c.param("controller.kanayama.k_psi", self.k_psi)?;
+        Ok(())
     }
 }
 

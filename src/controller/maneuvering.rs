@@ -23,6 +23,7 @@
 use serde::Deserialize;
 
 use super::{ControllerState, LawOutput, PostureError, sinc};
+use crate::error::{Checker, ConfigError};
 use crate::geometry::Pose;
 use crate::path::Path;
 
@@ -44,6 +45,17 @@ impl Gains {
         k2: 1.55,
         k3: 1.1,
     };
+}
+
+impl Gains {
+    /// γ, k₁, k₂, k₃ against the registry's ranges (`controller.gains.*`).
+    pub fn validate(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
+        c.param("controller.gains.gamma", self.gamma)?;
+        c.param("controller.gains.k1", self.k1)?;
+        c.param("controller.gains.k2", self.k2)?;
+        c.param("controller.gains.k3", self.k3)?;
+        Ok(())
+    }
 }
 
 /// Evaluate the law at `pose` with controller states `st` and desired speed

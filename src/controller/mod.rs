@@ -42,6 +42,7 @@ use serde::{Deserialize, Serialize};
 
 pub use maneuvering::Gains;
 
+use crate::error::{Checker, ConfigError};
 use crate::geometry::{Pose, wrap_angle};
 use crate::path::{Domain, Path, PathPoint};
 use crate::plant::PlantCommand;
@@ -101,27 +102,99 @@ impl fmt::Display for ControllerKind {
     }
 }
 
-/// The law a scenario selects, with every law's parameters (the unused ones
-/// keep their defaults).
+/// The law a scenario selects, with that law's parameters only
+/// (`[controller] kind` and its table: `[controller.gains]`,
+/// `[controller.kanayama]`, `[controller.pure_pursuit]` or
+/// `[controller.samson]`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct LawConfig {
-    pub kind: ControllerKind,
-    /// γ, k₁, k₂, k₃ of the maneuvering law (`[controller.gains]`).
-    pub maneuvering: Gains,
-    pub kanayama: kanayama::Gains,
-    pub pure_pursuit: pure_pursuit::Params,
-    pub samson: samson::Gains,
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum LawConfig {
+    /// The paper's maneuvering law: γ, k₁, k₂, k₃ (`[controller.gains]`).
+    Maneuvering(Gains),
+    /// Kanayama's tracking law: K_x, K_y, K_ψ (`[controller.kanayama]`).
+    Kanayama(kanayama::Gains),
+    /// Pure pursuit: the look-ahead and Nav2's regulation (`[controller.pure_pursuit]`).
+    PurePursuit(pure_pursuit::Params),
+    /// Samson's Frenet-frame law: k_d, k_ψ (`[controller.samson]`).
+    Samson(samson::Gains),
 }
 
 impl LawConfig {
-    /// The maneuvering law with these gains and every baseline at its defaults.
+    /// The maneuvering law with these gains.
     pub fn maneuvering(gains: Gains) -> Self {
-        Self {
-            kind: ControllerKind::Maneuvering,
-            maneuvering: gains,
-            kanayama: kanayama::Gains::DEFAULT,
-            pure_pursuit: pure_pursuit::Params::DEFAULT,
-            samson: samson::Gains::DEFAULT,
+        Self::Maneuvering(gains)
+    }
+
+    /// Law `kind` with its default parameters: the paper's Table I for the
+    /// maneuvering law, the fair tuning of docs/controllers.md for the others.
+    pub fn with_defaults(kind: ControllerKind) -> Self {
+        match kind {
+            ControllerKind::Maneuvering => Self::Maneuvering(Gains::PAPER),
+            ControllerKind::Kanayama => Self::Kanayama(kanayama::Gains::DEFAULT),
+            ControllerKind::PurePursuit => Self::PurePursuit(pure_pursuit::Params::DEFAULT),
+            ControllerKind::Samson => Self::Samson(samson::Gains::DEFAULT),
+        }
+    }
+
+    /// Which law it is.
+    pub fn kind(&self) -> ControllerKind {
+        match self {
+            Self::Maneuvering(_) => ControllerKind::Maneuvering,
+            Self::Kanayama(_) => ControllerKind::Kanayama,
+            Self::PurePursuit(_) => ControllerKind::PurePursuit,
+            Self::Samson(_) => ControllerKind::Samson,
+        }
+    }
+
+    /// The maneuvering law's gains, if it is that law.
+    pub fn maneuvering_gains(&self) -> Option<&Gains> {
+        match self {
+            Self::Maneuvering(g) => Some(g),
+            _ => None,
+        }
+    }
+
+    /// Kanayama's gains, if it is that law.
+    pub fn kanayama_gains(&self) -> Option<&kanayama::Gains> {
+        match self {
+            Self::Kanayama(g) => Some(g),
+            _ => None,
+        }
+    }
+
+    /// Pure pursuit's parameters, if it is that law.
+    pub fn pure_pursuit_params(&self) -> Option<&pure_pursuit::Params> {
+        match self {
+            Self::PurePursuit(p) => Some(p),
+            _ => None,
+        }
+    }
+
+    /// Pure pursuit's parameters to edit, if it is that law.
+    pub fn pure_pursuit_params_mut(&mut self) -> Option<&mut pure_pursuit::Params> {
+        match self {
+            Self::PurePursuit(p) => Some(p),
+            _ => None,
+        }
+    }
+
+    /// Samson's gains, if it is that law.
+    pub fn samson_gains(&self) -> Option<&samson::Gains> {
+        match self {
+            Self::Samson(g) => Some(g),
+            _ => None,
+        }
+    }
+
+    /// The parameters against the registry's ranges (keys
+    /// `controller.gains.*`, `controller.kanayama.*`, …), and pure pursuit's
+    /// look-ahead against the size of `path`.
+    pub fn validate(&self, c: &Checker<'_>, path: &dyn Path) -> Result<(), ConfigError> {
+        match self {
+            Self::Maneuvering(g) => g.validate(c),
+            Self::Kanayama(g) => g.validate(c),
+            Self::PurePursuit(p) => p.validate(c, path),
+            Self::Samson(g) => g.validate(c),
         }
     }
 }
@@ -258,7 +331,7 @@ impl Law {
     }
 
     pub fn kind(&self) -> ControllerKind {
-        self.config.kind
+        self.config.kind()
     }
 
     /// The law's state at the start: the scenario's θ(0) and ω_s(0) for the
@@ -270,13 +343,13 @@ impl Law {
         pose: Pose,
         initial: ControllerState,
     ) -> ControllerState {
-        match self.config.kind {
-            ControllerKind::Maneuvering => initial,
-            ControllerKind::Kanayama => ControllerState {
+        match self.config {
+            LawConfig::Maneuvering(_) => initial,
+            LawConfig::Kanayama(_) => ControllerState {
                 theta: initial.theta,
                 omega_s: 0.0,
             },
-            ControllerKind::PurePursuit | ControllerKind::Samson => ControllerState {
+            LawConfig::PurePursuit(_) | LawConfig::Samson(_) => ControllerState {
                 theta: closest::global(
                     path,
                     Vector2::new(pose.x, pose.y),
@@ -297,22 +370,13 @@ impl Law {
         v_d: f64,
         v_d_dot: f64,
     ) -> LawOutput {
-        let c = &self.config;
-        match c.kind {
-            ControllerKind::Maneuvering => {
-                maneuvering::evaluate(path, &c.maneuvering, st, pose, v_d, v_d_dot)
+        match &self.config {
+            LawConfig::Maneuvering(g) => maneuvering::evaluate(path, g, st, pose, v_d, v_d_dot),
+            LawConfig::Kanayama(g) => kanayama::evaluate(path, g, st, pose, v_d),
+            LawConfig::PurePursuit(p) => {
+                pure_pursuit::evaluate(path, p, st, pose, v_d, self.goal_span, self.reach)
             }
-            ControllerKind::Kanayama => kanayama::evaluate(path, &c.kanayama, st, pose, v_d),
-            ControllerKind::PurePursuit => pure_pursuit::evaluate(
-                path,
-                &c.pure_pursuit,
-                st,
-                pose,
-                v_d,
-                self.goal_span,
-                self.reach,
-            ),
-            ControllerKind::Samson => samson::evaluate(path, &c.samson, st, pose, v_d, self.reach),
+            LawConfig::Samson(g) => samson::evaluate(path, g, st, pose, v_d, self.reach),
         }
     }
 }

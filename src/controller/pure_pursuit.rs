@@ -47,6 +47,7 @@ use serde::Deserialize;
 
 use super::closest::{self, Frenet};
 use super::{ControllerState, LawOutput};
+use crate::error::{Checker, ConfigError};
 use crate::geometry::Pose;
 use crate::path::Path;
 
@@ -74,6 +75,30 @@ impl Params {
 impl Default for Params {
     fn default() -> Self {
         Self::DEFAULT
+    }
+}
+
+impl Params {
+    /// The parameters against the registry's ranges
+    /// (`controller.pure_pursuit.*`), and the look-ahead against `path`: a
+    /// goal must exist, so L is shorter than the largest distance between
+    /// two points of the path.
+    pub fn validate(&self, c: &Checker<'_>, path: &dyn Path) -> Result<(), ConfigError> {
+        let key = "controller.pure_pursuit.lookahead";
+        c.param(key, self.lookahead)?;
+        let extent = crate::path::extent(path);
+        if self.lookahead >= extent {
+            return Err(c.err(
+                key,
+                format!(
+                    "{} m is larger than the path: no two of its points are farther apart than {extent:.3} m",
+                    self.lookahead
+                ),
+            ));
+        }
+        c.param("controller.pure_pursuit.min_radius", self.min_radius)?;
+        c.param("controller.pure_pursuit.min_speed", self.min_speed)?;
+        Ok(())
     }
 }
 

@@ -49,6 +49,7 @@ use serde::Deserialize;
 
 use super::closest::{self, Frenet};
 use super::{ControllerState, LawOutput, LawWarning, sinc};
+use crate::error::{Checker, ConfigError};
 use crate::geometry::Pose;
 use crate::path::Path;
 
@@ -75,6 +76,15 @@ impl Gains {
 impl Default for Gains {
     fn default() -> Self {
         Self::DEFAULT
+    }
+}
+
+impl Gains {
+    /// k_d, k_ψ against the registry's ranges (`controller.samson.*`).
+    pub fn validate(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
+        c.param("controller.samson.k_d", self.k_d)?;
+        c.param("controller.samson.k_psi", self.k_psi)?;
+        Ok(())
     }
 }
 

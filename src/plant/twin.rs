@@ -85,9 +85,9 @@ impl Default for TwinEnv {
     /// g = 9.81, no obstacles.
     fn default() -> Self {
         Self {
-            physics_dt: 1e-3,
-            friction: 0.8,
-            gravity: 9.81,
+            physics_dt: crate::registry::defaults::PHYSICS_DT,
+            friction: crate::registry::defaults::FRICTION,
+            gravity: crate::registry::defaults::GRAVITY,
             contact_model: ContactModel::Constraint,
             arena: Arena::default(),
         }
@@ -197,17 +197,14 @@ impl Twin {
         robot.validate()?;
         let clock = Clock::from_seconds(env.physics_dt)
             .map_err(|e| anyhow::anyhow!("twin `physics_dt`: {e}"))?;
-        if !(env.friction.is_finite() && env.friction >= 0.0) {
-            bail!(
-                "twin `friction`: μ must be a finite number >= 0, got {}",
-                env.friction
-            );
-        }
-        if !(env.gravity.is_finite() && env.gravity > 0.0) {
-            bail!(
-                "twin `gravity`: must be a finite number > 0, got {}",
-                env.gravity
-            );
+        // The registry's ranges, the ones a scenario's `[physics]` is held to.
+        for (key, v) in [
+            ("physics.friction", env.friction),
+            ("physics.gravity", env.gravity),
+        ] {
+            if let Some(reason) = crate::registry::find(key).and_then(|p| p.refuse(v)) {
+                bail!("twin `{key}`: {reason}");
+            }
         }
         let loop_ticker = Ticker::new(clock, robot.wheel_speed_loop.rate_hz)
             .map_err(|e| anyhow::anyhow!("`wheel_speed_loop.rate_hz`: {e}"))?;

@@ -117,45 +117,7 @@ impl SweepError {
     }
 }
 
-/// Levenshtein distance between two keys (for "did you mean").
-pub(crate) fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, &cb) in b.iter().enumerate() {
-            let sub = prev[j] + usize::from(ca != cb);
-            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
-}
-
-/// The candidates nearest to `word`: within an edit distance of a third of
-/// its length (at least 2), nearest first, at most three; if none is that
-/// close, all of them.
-pub(crate) fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
-    let near = close_to(word, candidates);
-    if near.is_empty() {
-        return candidates.to_vec();
-    }
-    near
-}
-
-/// [`nearest`] without the fallback: empty if no candidate is close.
-pub(crate) fn close_to<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
-    let limit = (word.chars().count() / 3).max(2);
-    // Case does not count: `Physics.Friction` is `physics.friction`.
-    let word = word.to_lowercase();
-    let mut scored: Vec<(usize, &str)> = candidates
-        .iter()
-        .map(|c| (edit_distance(&word, &c.to_lowercase()), *c))
-        .filter(|(d, _)| *d <= limit)
-        .collect();
-    scored.sort();
-    scored.into_iter().take(3).map(|(_, c)| c).collect()
-}
+pub(crate) use crate::registry::{close_to, nearest};
 
 /// The names serde lists in "unknown field `x`, expected one of `a`, `b`"
 /// (also "expected `a` or `b`", "expected `a`"), and the unknown name.
@@ -176,6 +138,7 @@ pub(crate) fn parse_unknown(reason: &str) -> Option<(String, Vec<String>)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::registry::edit_distance;
 
     #[test]
     fn nearest_keys_by_edit_distance() {

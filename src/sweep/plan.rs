@@ -16,6 +16,7 @@ use rayon::prelude::*;
 use super::design::{self, LatinHypercube, Range};
 use super::spec::{Axis, Design, KeyPart, Spec, Values, count_str, parse_key};
 use super::{SweepError, nearest, parse_unknown};
+use crate::document::ScenarioDocument;
 use crate::error::{ConfigError, ConfigWarning};
 use crate::scenario::Scenario;
 use crate::sim::Model;
@@ -25,8 +26,8 @@ use crate::sim::Model;
 struct Base {
     /// The value of the `scenario` axis that chose it (empty for `base`).
     label: String,
-    path: PathBuf,
-    doc: toml::Table,
+    /// The scenario and its robot asset, parsed once.
+    doc: ScenarioDocument,
     /// The text of the scenario and of its robot asset, for the spec hash.
     fingerprint: String,
 }
@@ -418,8 +419,8 @@ impl Plan {
             Probe::Variant(v) => self.scenario(*v),
             Probe::Edge { values, .. } => {
                 let desc = self.describe_probe(p);
-                let (path, doc) = self.document_of(values, &desc)?;
-                self.validated(&path, &doc, &desc)
+                let doc = self.document_of(values, &desc)?;
+                self.validated(&doc, &desc)
             }
         }
     }
@@ -651,43 +652,43 @@ impl Plan {
     }
 
     /// The scenario document of the axis values `values` (described by
-    /// `desc` in errors), and the file its relative paths are anchored to.
+    /// `desc` in errors): the base's, each axis written at its dot path.
     fn document_of(
         &self,
         values: &[toml::Value],
         desc: &str,
-    ) -> Result<(PathBuf, toml::Table), SweepError> {
+    ) -> Result<ScenarioDocument, SweepError> {
         let base = self.base_of(values);
         let mut doc = base.doc.clone();
         for (a, axis) in self.spec.axes.iter().enumerate() {
             if Some(a) == self.scenario_axis {
                 continue;
             }
-            set_path(&mut doc, &self.parsed_keys[a], values[a].clone()).map_err(|r| {
-                let mut e = SweepError::new(&self.spec.source, r).axis(&axis.key);
-                e.variant = Some(desc.to_string());
-                e
-            })?;
+            doc.set_in_scenario(&self.parsed_keys[a], values[a].clone())
+                .map_err(|r| {
+                    let mut e = SweepError::new(&self.spec.source, r).axis(&axis.key);
+                    e.variant = Some(desc.to_string());
+                    e
+                })?;
         }
-        Ok((base.path.clone(), doc))
+        Ok(doc)
     }
 
-    /// A scenario document through the scenario checks.
-    fn validated(
-        &self,
-        path: &Path,
-        doc: &toml::Table,
-        desc: &str,
-    ) -> Result<Scenario, SweepError> {
-        let text = toml::to_string(doc).map_err(|e| {
-            SweepError::new(&self.spec.source, format!("cannot write the variant: {e}"))
-        })?;
-        Scenario::from_toml(path, &text).map_err(|e| self.variant_error(desc, e))
+    /// A scenario document through the scenario checks (compiled from its
+    /// table, no text written).
+    fn validated(&self, doc: &ScenarioDocument, desc: &str) -> Result<Scenario, SweepError> {
+        doc.compile().map_err(|e| self.variant_error(desc, e))
     }
 
     /// The scenario document of variant `v`, and the file its relative paths
     /// are anchored to.
     pub fn document(&self, v: usize) -> Result<(PathBuf, toml::Table), SweepError> {
+        let doc = self.document_of(&self.variant(v).values, &self.describe(v))?;
+        Ok((doc.path().to_path_buf(), doc.table().clone()))
+    }
+
+    /// Variant `v` as a scenario document (its robot asset included).
+    pub fn scenario_document(&self, v: usize) -> Result<ScenarioDocument, SweepError> {
         self.document_of(&self.variant(v).values, &self.describe(v))
     }
 
@@ -695,14 +696,12 @@ impl Plan {
     pub fn scenario(&self, v: usize) -> Result<Scenario, SweepError> {
         let values = self.variant(v).values;
         // The description only when an error needs it (this runs once per run).
-        let (path, doc) = self.document_of(&values, "").map_err(|e| SweepError {
+        let doc = self.document_of(&values, "").map_err(|e| SweepError {
             variant: Some(self.describe(v)),
             ..e
         })?;
-        let text = toml::to_string(&doc).map_err(|e| {
-            SweepError::new(&self.spec.source, format!("cannot write the variant: {e}"))
-        })?;
-        Scenario::from_toml(&path, &text).map_err(|e| self.variant_error(&self.describe(v), e))
+        doc.compile()
+            .map_err(|e| self.variant_error(&self.describe(v), e))
     }
 
     /// Variant `v` as a scenario file that `garcia-twin run` reads from
@@ -860,14 +859,14 @@ fn load_base(sweep: &Path, label: &str, path: &Path) -> Result<Base, SweepError>
             format!("{what} {} cannot be read: {e}", path.display()),
         )
     })?;
-    let doc: toml::Table = crate::error::parse_toml(path, &text).map_err(|e| {
+    let table: toml::Table = crate::error::parse_toml(path, &text).map_err(|e| {
         SweepError::new(
             sweep,
             format!("{what} {} is not valid TOML: {e}", path.display()),
         )
     })?;
     let mut fingerprint = text;
-    if let Some(asset) = doc
+    if let Some(asset) = table
         .get("robot")
         .and_then(|r| r.get("asset"))
         .and_then(|a| a.as_str())
@@ -877,87 +876,11 @@ fn load_base(sweep: &Path, label: &str, path: &Path) -> Result<Base, SweepError>
     }
     Ok(Base {
         label: label.to_string(),
-        path: path.to_path_buf(),
-        doc,
+        // From the table, as a variant is: an error is placed by the table
+        // written out, whether or not an axis edited it.
+        doc: ScenarioDocument::from_table(path, table),
         fingerprint,
     })
-}
-
-/// Write `value` at the dot path `parts` of `doc`, creating missing tables.
-fn set_path(doc: &mut toml::Table, parts: &[KeyPart], value: toml::Value) -> Result<(), String> {
-    let mut here = String::new();
-    let mut cur: &mut toml::Value = {
-        let KeyPart::Key(k) = &parts[0] else {
-            unreachable!("a key starts with a name")
-        };
-        here.push_str(k);
-        if parts.len() == 1 {
-            doc.insert(k.clone(), value);
-            return Ok(());
-        }
-        doc.entry(k.clone()).or_insert_with(|| empty_for(&parts[1]))
-    };
-    for (i, part) in parts[1..].iter().enumerate() {
-        let last = i + 2 == parts.len();
-        let next = parts.get(i + 2);
-        cur = match (part, cur) {
-            (KeyPart::Key(k), toml::Value::Table(t)) => {
-                here += &format!(".{k}");
-                if last {
-                    t.insert(k.clone(), value);
-                    return Ok(());
-                }
-                t.entry(k.clone())
-                    .or_insert_with(|| empty_for(next.expect("not last")))
-            }
-            (KeyPart::Index(n), toml::Value::Array(a)) => {
-                let len = a.len();
-                let Some(slot) = a.get_mut(*n) else {
-                    return Err(format!(
-                        "`{here}` has {len} element(s); index {n} is out of range"
-                    ));
-                };
-                here += &format!("[{n}]");
-                if last {
-                    *slot = value;
-                    return Ok(());
-                }
-                slot
-            }
-            (KeyPart::Key(_), other) => {
-                return Err(format!(
-                    "`{here}` is {} in the scenario, not a table",
-                    type_name(other)
-                ));
-            }
-            (KeyPart::Index(_), other) => {
-                return Err(format!(
-                    "`{here}` is {} in the scenario, not an array",
-                    type_name(other)
-                ));
-            }
-        };
-    }
-    unreachable!("the loop returns at the last part")
-}
-
-fn empty_for(next: &KeyPart) -> toml::Value {
-    match next {
-        KeyPart::Key(_) => toml::Value::Table(toml::Table::new()),
-        KeyPart::Index(_) => toml::Value::Array(Vec::new()),
-    }
-}
-
-fn type_name(v: &toml::Value) -> &'static str {
-    match v {
-        toml::Value::String(_) => "a string",
-        toml::Value::Integer(_) => "an integer",
-        toml::Value::Float(_) => "a number",
-        toml::Value::Boolean(_) => "a boolean",
-        toml::Value::Datetime(_) => "a date",
-        toml::Value::Array(_) => "an array",
-        toml::Value::Table(_) => "a table",
-    }
 }
 
 #[cfg(test)]
@@ -971,7 +894,7 @@ mod tests {
         )
         .unwrap();
         let set = |doc: &mut toml::Table, k: &str, v: toml::Value| {
-            set_path(doc, &parse_key(k).unwrap(), v)
+            crate::document::set_path(doc, &parse_key(k).unwrap(), v)
         };
         set(&mut doc, "physics.friction", 0.3.into()).unwrap();
         set(&mut doc, "sensor.latency", 0.02.into()).unwrap();

@@ -739,40 +739,7 @@ pub fn check_name(name: &str) -> Result<(), String> {
 /// Column names of the results that an axis may not take.
 pub const RESERVED: &[&str] = &["run", "model", "seed", "status", "error", "wall_s"];
 
-/// One step of a dot path: a table key, or an index into an array.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum KeyPart {
-    Key(String),
-    Index(usize),
-}
-
-/// `a.b[2].c` → `[Key(a), Key(b), Index(2), Key(c)]`.
-pub fn parse_key(key: &str) -> Result<Vec<KeyPart>, String> {
-    let bad = || {
-        format!(
-            "`{key}` is not a dot path of the scenario (like `physics.friction` or `arena.obstacles[0].radius`)"
-        )
-    };
-    let mut parts = Vec::new();
-    for seg in key.split('.') {
-        let (name, mut rest) = seg.split_at(seg.find('[').unwrap_or(seg.len()));
-        if name.is_empty()
-            || !name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-        {
-            return Err(bad());
-        }
-        parts.push(KeyPart::Key(name.into()));
-        while !rest.is_empty() {
-            let inner = rest.strip_prefix('[').ok_or_else(bad)?;
-            let (idx, after) = inner.split_once(']').ok_or_else(bad)?;
-            parts.push(KeyPart::Index(idx.parse().map_err(|_| bad())?));
-            rest = after;
-        }
-    }
-    Ok(parts)
-}
+pub use crate::document::{KeyPart, parse_key};
 
 #[cfg(test)]
 mod tests {
