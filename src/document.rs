@@ -358,7 +358,10 @@ impl ScenarioDocument {
                 .as_mut()
                 .ok_or("an asset key, but the robot asset could not be read")?,
         };
-        set_path(&mut parsed.table, &parts, value)?;
+        // On a copy: a refused path leaves no table it created behind.
+        let mut table = parsed.table.clone();
+        set_path(&mut table, &parts, value)?;
+        parsed.table = table;
         parsed.text = None;
         Ok(())
     }

@@ -1288,6 +1288,36 @@ mod tests {
     }
 
     #[test]
+    fn every_default_is_a_value_its_key_takes() {
+        let with: Vec<&Param> = PARAMS.iter().filter(|p| p.default.is_some()).collect();
+        assert!(with.len() >= 20, "{} defaults", with.len());
+        for p in with {
+            let d = p.default.unwrap();
+            assert_eq!(p.refuse(d), None, "{}: default {d}", p.key);
+        }
+        assert_eq!(
+            find("physics.friction").unwrap().default,
+            Some(defaults::FRICTION)
+        );
+    }
+
+    #[test]
+    fn a_scenario_key_says_where_it_goes_and_an_asset_key_does_not() {
+        assert_eq!(
+            find("sensor.latency").unwrap().scenario_setting(0.01234),
+            Some("set `[sensor] latency = 0.0123` in your scenario (not an asset key)".into())
+        );
+        assert_eq!(
+            find("duration").unwrap().scenario_setting(12.0),
+            Some("set `duration = 12.0000` in your scenario (not an asset key)".into())
+        );
+        assert_eq!(
+            find("motor.resistance").unwrap().scenario_setting(1.0),
+            None
+        );
+    }
+
+    #[test]
     fn refusals_name_the_bound_in_plain_numbers() {
         let r = find("geometry.wheel_radius").unwrap();
         assert_eq!(r.refuse(0.05), None);

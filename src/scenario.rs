@@ -697,3 +697,156 @@ pub fn default_scenario_path() -> PathBuf {
         "/scenarios/paper_table1.toml"
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn checker() -> Checker<'static> {
+        Checker::new(FsPath::new("s.toml"))
+    }
+
+    fn section<T: serde::de::DeserializeOwned>(text: &str) -> T {
+        toml::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn physics_gives_the_clock_and_refuses_a_step_off_the_nanosecond_grid() {
+        let c = checker();
+        let p: PhysicsSection = section("");
+        assert_eq!(p.validate(&c).unwrap().dt(), defaults::PHYSICS_DT);
+        assert_eq!(p.friction, defaults::FRICTION);
+        assert_eq!(p.gravity, defaults::GRAVITY);
+        let p: PhysicsSection = section("dt = 1.0000005e-3");
+        let e = p.validate(&c).unwrap_err();
+        assert_eq!(e.key, "physics.dt");
+        assert!(e.reason.contains("nanoseconds"), "{e}");
+        let p: PhysicsSection = section("friction = 20.0");
+        assert_eq!(
+            p.validate(&c).unwrap_err().to_string(),
+            "s.toml: `physics.friction`: must be ≤ 10 (the largest value the twin takes), got 20"
+        );
+    }
+
+    #[test]
+    fn initial_refuses_a_pose_outside_the_arena() {
+        let c = checker();
+        let i: InitialSection = section("x = 1.0\ny = 0.5\npsi = 0.1\ntheta = 2.0");
+        let (pose, st) = i.validate(&c).unwrap();
+        assert_eq!(
+            (pose.x, pose.y, pose.psi, st.theta, st.omega_s),
+            (1.0, 0.5, 0.1, 2.0, 0.0)
+        );
+        let i: InitialSection = section("x = 0.0\ny = 2e4\npsi = 0.0");
+        assert_eq!(
+            i.validate(&c).unwrap_err().to_string(),
+            "s.toml: `initial.y`: must be ≤ 10000 m (the largest value the twin takes), got 20000"
+        );
+    }
+
+    #[test]
+    fn controller_needs_the_maneuvering_gains_and_keeps_only_the_selected_law() {
+        let c = checker();
+        let path = PathSpec::Circle {
+            radius: 1.0,
+            center: [0.0, 0.0],
+        }
+        .build()
+        .unwrap();
+        let ctl: ControllerSection = section("speed = 0.2");
+        assert_eq!(
+            ctl.law(&c, path.as_ref()).unwrap_err().to_string(),
+            "s.toml: `controller.gains`: missing: the maneuvering law needs \
+             `[controller.gains]` (gamma, k1, k2, k3)"
+        );
+        let ctl: ControllerSection =
+            section("kind = \"kanayama\"\nspeed = 0.2\n[kanayama]\nk_x = 2.0\n");
+        let law = ctl.law(&c, path.as_ref()).unwrap();
+        assert_eq!(
+            law,
+            LawConfig::Kanayama(kanayama::Gains {
+                k_x: 2.0,
+                ..kanayama::Gains::DEFAULT
+            })
+        );
+        // Another law's table is checked too, whichever is selected.
+        let ctl: ControllerSection =
+            section("kind = \"kanayama\"\nspeed = 0.2\n[samson]\nk_d = -1.0\n");
+        assert_eq!(
+            ctl.law(&c, path.as_ref()).unwrap_err().to_string(),
+            "s.toml: `controller.samson.k_d`: must be > 0, got -1"
+        );
+        let ctl: ControllerSection = section("speed = 0.2\nrate_hz = 5000.0");
+        let clock = Clock::from_seconds(1e-3).unwrap();
+        assert_eq!(
+            ctl.rate(&c, clock).unwrap_err().key,
+            "controller.rate_hz",
+            "a rate above the physics rate"
+        );
+    }
+
+    #[test]
+    fn robot_overrides_are_rechecked_as_a_robot() {
+        let c = checker();
+        let nominal = Robot::garcia();
+        let r: RobotSection = section("asset = \"a.toml\"\nmass = 2.0\npayload = 0.5");
+        let robot = r.apply(&c, &nominal, FsPath::new("s.toml")).unwrap();
+        assert_eq!(robot.inertia.mass, 2.5);
+        // Forward of the nose: the COM leaves the wheel–caster triangle.
+        let r: RobotSection =
+            section("asset = \"a.toml\"\npayload = 50.0\npayload_x = -40.0\npayload_z = 0.05");
+        let e = r.apply(&c, &nominal, FsPath::new("s.toml")).unwrap_err();
+        assert!(e.key.starts_with("robot (inertia."), "{e}");
+        let r: RobotSection = section("asset = \"a.toml\"\nwheel_radius = -0.1");
+        assert_eq!(
+            r.apply(&c, &nominal, FsPath::new("s.toml"))
+                .unwrap_err()
+                .to_string(),
+            "s.toml: `robot.wheel_radius`: must be > 0, got -0.1"
+        );
+    }
+
+    #[test]
+    fn expectations_and_monte_carlo_validate_themselves() {
+        let c = checker();
+        let e: Expectation = section("metric = \"twin.settling_time_s\"");
+        assert_eq!(
+            e.validate(&c, 2).unwrap_err().to_string(),
+            "s.toml: `expect[2]`: needs `min`, `max` or both"
+        );
+        let e: Expectation = section("metric = \"twin.settling_time_s\"\nmax = inf");
+        assert_eq!(
+            e.validate(&c, 0).unwrap_err().to_string(),
+            "s.toml: `expect[0].max`: must be a finite number, got inf"
+        );
+        let mc = MonteCarlo { seeds: 0 };
+        assert_eq!(
+            mc.validate(&c).unwrap_err().to_string(),
+            "s.toml: `monte_carlo.seeds`: must be > 0 (≥ 1), got 0"
+        );
+    }
+
+    #[test]
+    fn a_scenario_without_physics_or_sensor_takes_the_registry_defaults() {
+        let text = std::fs::read_to_string(default_scenario_path()).unwrap();
+        let bare: String = text
+            .lines()
+            .filter(|l| !l.starts_with("dt") && !l.starts_with("friction"))
+            .filter(|l| !l.starts_with("rate_hz") && !l.starts_with("gravity"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let sc = Scenario::from_toml(&default_scenario_path(), &bare).unwrap();
+        let def = |k: &str| crate::registry::find(k).unwrap().default.unwrap();
+        assert_eq!(sc.env.friction, def("physics.friction"));
+        assert_eq!(sc.env.gravity, def("physics.gravity"));
+        assert_eq!(sc.env.physics_dt, def("physics.dt"));
+        assert_eq!(sc.sensor.rate_hz, def("sensor.rate_hz"));
+        assert_eq!(sc.control_rate, ControlRate::Hz(def("controller.rate_hz")));
+        // The twin's own default world is the same.
+        let env = TwinEnv::default();
+        assert_eq!(
+            (env.physics_dt, env.friction, env.gravity),
+            (sc.env.physics_dt, sc.env.friction, sc.env.gravity)
+        );
+    }
+}

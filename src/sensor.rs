@@ -118,6 +118,36 @@ impl PoseSensor {
 mod tests {
     use super::*;
 
+    #[test]
+    fn the_section_validates_its_rate_against_the_clock_and_its_ranges() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        let ok = SensorConfig::default();
+        assert!(ok.validate(&c, clock()).is_ok());
+        let fast = SensorConfig {
+            rate_hz: 2000.0,
+            ..ok.clone()
+        };
+        assert_eq!(
+            fast.validate(&c, clock()).unwrap_err().to_string(),
+            "s.toml: `sensor.rate_hz`: 2000 Hz is above the physics rate of 1000 Hz (physics_dt = 0.001 s)"
+        );
+        let late = SensorConfig {
+            latency: 2.0,
+            ..ok.clone()
+        };
+        let e = late.validate(&c, clock()).unwrap_err();
+        assert_eq!(e.key, "sensor.latency");
+        assert!(e.reason.starts_with("must be ≤ 1 s"), "{e}");
+        let noisy = SensorConfig {
+            noise_psi: -0.1,
+            ..ok
+        };
+        assert_eq!(
+            noisy.validate(&c, clock()).unwrap_err().reason,
+            "must be >= 0, got -0.1"
+        );
+    }
+
     fn clock() -> Clock {
         Clock::from_seconds(0.001).unwrap()
     }

@@ -247,6 +247,34 @@ mod tests {
         assert!(parse_keys(&[String::new()]).is_err());
     }
 
+    /// One key space: every key `--fit` takes is the registry's, in the file
+    /// the registry says, and the model field it fits is the one the key
+    /// sets in a scenario document (set through the document, compiled,
+    /// read back from the model).
+    #[test]
+    fn every_calibratable_key_is_the_registrys_and_fits_what_the_key_sets() {
+        use crate::document::{ScenarioDocument, home_of};
+        let path = crate::scenario::default_scenario_path();
+        for p in PARAMS {
+            let r =
+                registry::find(p.key).unwrap_or_else(|| panic!("{}: not in the registry", p.key));
+            assert_eq!(p.unit(), r.unit, "{}", p.key);
+            assert_eq!(p.in_asset(), home_of(p.key) == Home::Asset, "{}", p.key);
+            let mut doc = ScenarioDocument::load(&path).unwrap();
+            let m0 = ReplayModel::from_scenario(&doc.compile().unwrap());
+            // A value inside the hard range and the optimiser's box, off the current one.
+            let v = match p.get(&m0) {
+                Some(x) if x > 0.0 => 1.01 * x,
+                _ => 0.02,
+            };
+            let (lo, hi) = p.bounds(p.get(&m0).unwrap_or(v));
+            assert!(lo <= v && v <= hi, "{}: {v} outside [{lo}, {hi}]", p.key);
+            doc.set(p.key, v).unwrap_or_else(|e| panic!("{e}"));
+            let m = ReplayModel::from_scenario(&doc.compile().unwrap());
+            assert_eq!(p.get(&m), Some(v), "{}", p.key);
+        }
+    }
+
     #[test]
     fn every_key_reads_back_what_it_writes() {
         let sc = crate::replay::default_scenario(std::path::Path::new(concat!(

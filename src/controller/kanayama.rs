@@ -130,6 +130,20 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gains_validate_against_the_registry() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        assert!(Gains::DEFAULT.validate(&c).is_ok());
+        let bad = Gains {
+            k_y: 0.0,
+            ..Gains::DEFAULT
+        };
+        assert_eq!(
+            bad.validate(&c).unwrap_err().to_string(),
+            "s.toml: `controller.kanayama.k_y`: must be > 0, got 0"
+        );
+    }
     use crate::controller::test_support::{paper_eight, w_dot_by_differences};
 
     /// The closed-form V̇ against dV/dt by central differences along a short

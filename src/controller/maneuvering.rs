@@ -148,6 +148,27 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gains_validate_against_the_registry() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        assert!(Gains::PAPER.validate(&c).is_ok());
+        let bad = Gains {
+            k2: -1.0,
+            ..Gains::PAPER
+        };
+        assert_eq!(
+            bad.validate(&c).unwrap_err().to_string(),
+            "s.toml: `controller.gains.k2`: must be > 0, got -1"
+        );
+        let tiny = Gains {
+            gamma: 1e-9,
+            ..Gains::PAPER
+        };
+        let e = tiny.validate(&c).unwrap_err();
+        assert_eq!(e.key, "controller.gains.gamma");
+        assert!(e.reason.contains("≥ 1e-6 1/m²"), "{e}");
+    }
     use crate::controller::test_support::{paper_eight, w_dot_by_differences};
 
     /// ζ̇ and every other derivative the law relies on, checked against finite

@@ -230,6 +230,41 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn params_validate_against_the_registry_and_the_path() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        let small = crate::path::PathSpec::Circle {
+            radius: 0.05,
+            center: [0.0, 0.0],
+        }
+        .build()
+        .unwrap();
+        let big = crate::path::PathSpec::Circle {
+            radius: 1.0,
+            center: [0.0, 0.0],
+        }
+        .build()
+        .unwrap();
+        assert!(Params::DEFAULT.validate(&c, big.as_ref()).is_ok());
+        // A circle of 5 cm radius is 10 cm across: no goal 16 cm away.
+        assert_eq!(
+            Params::DEFAULT
+                .validate(&c, small.as_ref())
+                .unwrap_err()
+                .to_string(),
+            "s.toml: `controller.pure_pursuit.lookahead`: 0.16 m is larger than the path: \
+             no two of its points are farther apart than 0.100 m"
+        );
+        let slow = Params {
+            min_speed: -0.1,
+            ..Params::DEFAULT
+        };
+        assert_eq!(
+            slow.validate(&c, big.as_ref()).unwrap_err().to_string(),
+            "s.toml: `controller.pure_pursuit.min_speed`: must be >= 0, got -0.1"
+        );
+    }
     use crate::path::PathSpec;
 
     #[test]

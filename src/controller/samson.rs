@@ -131,6 +131,20 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gains_validate_against_the_registry() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        assert!(Gains::DEFAULT.validate(&c).is_ok());
+        let bad = Gains {
+            k_psi: f64::NAN,
+            ..Gains::DEFAULT
+        };
+        assert_eq!(
+            bad.validate(&c).unwrap_err().to_string(),
+            "s.toml: `controller.samson.k_psi`: must be a finite number, got NaN"
+        );
+    }
     use crate::controller::test_support::{paper_eight, w_dot_by_differences};
     use crate::path::PathSpec;
 
