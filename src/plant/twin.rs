@@ -197,14 +197,20 @@ impl Twin {
         robot.validate()?;
         let clock = Clock::from_seconds(env.physics_dt)
             .map_err(|e| anyhow::anyhow!("twin `physics_dt`: {e}"))?;
-        // The registry's ranges, the ones a scenario's `[physics]` is held to.
-        for (key, v) in [
-            ("physics.friction", env.friction),
-            ("physics.gravity", env.gravity),
-        ] {
-            if let Some(reason) = crate::registry::find(key).and_then(|p| p.refuse(v)) {
-                bail!("twin `{key}`: {reason}");
-            }
+        // What the physics needs, not the registry's range: a scenario is held
+        // to the registry when it compiles, and a twin built in code (a test
+        // idealising the robot) may go past it.
+        if !(env.friction.is_finite() && env.friction >= 0.0) {
+            bail!(
+                "twin `friction`: μ must be a finite number >= 0, got {}",
+                env.friction
+            );
+        }
+        if !(env.gravity.is_finite() && env.gravity > 0.0) {
+            bail!(
+                "twin `gravity`: must be a finite number > 0, got {}",
+                env.gravity
+            );
         }
         let loop_ticker = Ticker::new(clock, robot.wheel_speed_loop.rate_hz)
             .map_err(|e| anyhow::anyhow!("`wheel_speed_loop.rate_hz`: {e}"))?;
