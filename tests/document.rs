@@ -1,4 +1,4 @@
-//! The scenario document (`garcia_twin::document`): typed get and set of
+//! The scenario document (`garcia_twin::sim::document`): typed get and set of
 //! registry keys on a scenario and its asset, compiled without a text round
 //! trip, against loading files.
 
@@ -7,9 +7,9 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::*;
-use garcia_twin::controller::{ControllerKind, LawConfig, kanayama, pure_pursuit, samson};
-use garcia_twin::document::ScenarioDocument;
-use garcia_twin::scenario::Scenario;
+use garcia_twin::sim::controller::{ControllerKind, LawConfig, kanayama, pure_pursuit, samson};
+use garcia_twin::sim::document::ScenarioDocument;
+use garcia_twin::sim::scenario::Scenario;
 
 fn shipped_scenarios() -> Vec<PathBuf> {
     fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -73,12 +73,14 @@ fn law_of_table(t: &toml::Table) -> Option<LawConfig> {
         .and_then(|k| k.as_str())
         .unwrap_or("maneuvering");
     Some(match ControllerKind::parse(kind).unwrap() {
-        ControllerKind::Maneuvering => LawConfig::Maneuvering(garcia_twin::controller::Gains {
-            gamma: num("gains", "gamma", f64::NAN),
-            k1: num("gains", "k1", f64::NAN),
-            k2: num("gains", "k2", f64::NAN),
-            k3: num("gains", "k3", f64::NAN),
-        }),
+        ControllerKind::Maneuvering => {
+            LawConfig::Maneuvering(garcia_twin::sim::controller::Gains {
+                gamma: num("gains", "gamma", f64::NAN),
+                k1: num("gains", "k1", f64::NAN),
+                k2: num("gains", "k2", f64::NAN),
+                k3: num("gains", "k3", f64::NAN),
+            })
+        }
         ControllerKind::Kanayama => {
             let d = kanayama::Gains::DEFAULT;
             LawConfig::Kanayama(kanayama::Gains {
