@@ -28,7 +28,7 @@ pub struct CommandSchedule {
 }
 
 fn default_rate() -> f64 {
-    100.0
+    crate::model::registry::defaults::COMMANDS_RATE_HZ
 }
 
 impl CommandSchedule {

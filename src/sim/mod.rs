@@ -12,6 +12,7 @@
 
 pub mod closed_loop;
 pub mod controller;
+pub mod document;
 pub mod experiment;
 pub mod metrics;
 pub mod open_loop;

@@ -49,6 +49,7 @@ use serde::Deserialize;
 
 use super::closest::{self, Frenet};
 use super::{ControllerState, LawOutput, LawWarning, sinc};
+use crate::error::{Checker, ConfigError};
 use crate::model::geometry::Pose;
 use crate::model::reference_path::Path;
 
@@ -75,6 +76,15 @@ impl Gains {
 impl Default for Gains {
     fn default() -> Self {
         Self::DEFAULT
+    }
+}
+
+impl Gains {
+    /// k_d, k_ψ against the registry's ranges (`controller.samson.*`).
+    pub fn validate(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
+        c.param("controller.samson.k_d", self.k_d)?;
+        c.param("controller.samson.k_psi", self.k_psi)?;
+        Ok(())
     }
 }
 
@@ -123,6 +133,20 @@ mod tests {
     use super::*;
     use crate::model::reference_path::PathSpec;
     use crate::sim::controller::test_support::{paper_eight, w_dot_by_differences};
+
+    #[test]
+    fn gains_validate_against_the_registry() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        assert!(Gains::DEFAULT.validate(&c).is_ok());
+        let bad = Gains {
+            k_psi: f64::NAN,
+            ..Gains::DEFAULT
+        };
+        assert_eq!(
+            bad.validate(&c).unwrap_err().to_string(),
+            "s.toml: `controller.samson.k_psi`: must be a finite number, got NaN"
+        );
+    }
 
     /// The closed-form V̇ against dV/dt by central differences along a short
     /// exact motion.

@@ -85,9 +85,9 @@ impl Default for TwinEnv {
     /// g = 9.81, no obstacles.
     fn default() -> Self {
         Self {
-            physics_dt: 1e-3,
-            friction: 0.8,
-            gravity: 9.81,
+            physics_dt: crate::model::registry::defaults::PHYSICS_DT,
+            friction: crate::model::registry::defaults::FRICTION,
+            gravity: crate::model::registry::defaults::GRAVITY,
             contact_model: ContactModel::Constraint,
             arena: Arena::default(),
         }
@@ -197,6 +197,9 @@ impl Twin {
         robot.validate()?;
         let clock = Clock::from_seconds(env.physics_dt)
             .map_err(|e| anyhow::anyhow!("twin `physics_dt`: {e}"))?;
+        // What the physics needs, not the registry's range: a scenario is held
+        // to the registry when it compiles, and a twin built in code (a test
+        // idealising the robot) may go past it.
         if !(env.friction.is_finite() && env.friction >= 0.0) {
             bail!(
                 "twin `friction`: μ must be a finite number >= 0, got {}",
