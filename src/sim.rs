@@ -166,13 +166,8 @@ fn sampled_plant(
         ),
         Model::Dynamic => (
             Box::new(
-                crate::plant::twin::Twin::new(
-                    &scenario.robot,
-                    &scenario.env,
-                    scenario.initial_pose,
-                )
-                .and_then(|t| t.with_odometry_geometry(&scenario.nominal_geometry))
-                .map_err(|e| SimError::Setup(format!("{e:#}")))?,
+                crate::plant::twin::Twin::for_scenario(scenario)
+                    .map_err(|e| SimError::Setup(format!("{e:#}")))?,
             ),
             "dynamic",
         ),

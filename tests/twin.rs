@@ -2,12 +2,15 @@
 //! sliding when it does not, the motor limit, collisions and bad input.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use garcia_twin::arena::{Arena, Obstacle};
 use garcia_twin::geometry::Pose;
-use garcia_twin::plant::twin::{ContactModel, Twin, TwinEnv, normal_loads};
+use garcia_twin::plant::twin::{
+    CompileOptions, ContactModel, Twin, TwinEnv, TwinModel, TwinStart, normal_loads,
+};
 use garcia_twin::plant::{Plant, PlantCommand};
-use garcia_twin::robot::Robot;
+use garcia_twin::robot::{Geometry, Robot};
 use garcia_twin::trace::EventKind;
 
 const GARCIA_TOML: &str = include_str!("../assets/garcia.toml");
@@ -478,6 +481,15 @@ fn bad_input_is_a_clear_error() {
     assert!(e.contains("inertia.mass"), "{e}");
 }
 
+/// The twin of `robot` whose odometry believes `geometry`, at rest at the origin.
+fn believing(robot: &Robot, geometry: &Geometry) -> anyhow::Result<Twin> {
+    let opts = CompileOptions {
+        odometry_geometry: Some(geometry.clone()),
+    };
+    let model = TwinModel::compile(robot, &TwinEnv::default(), &opts)?;
+    Twin::from_model(Arc::new(model), TwinStart::AtRest(Pose::default()))
+}
+
 #[test]
 fn unequal_wheels_curve_while_the_odometry_believes_the_nominal_radii() {
     let nominal = ideal_encoders();
@@ -488,10 +500,7 @@ fn unequal_wheels_curve_while_the_odometry_believes_the_nominal_radii() {
     let mut robot = nominal.clone();
     robot.geometry.wheel_radius_right = Some(1.02 * r);
     assert_eq!(robot.wheel_radii(), [r, 1.02 * r]);
-    let mut t = Twin::new(&robot, &TwinEnv::default(), Pose::default())
-        .unwrap()
-        .with_odometry_geometry(&nominal.geometry)
-        .unwrap();
+    let mut t = believing(&robot, &nominal.geometry).unwrap();
     let w = 8.0;
     run(&mut t, cmd(w, w), 2.0);
     // Each wheel rolls at its own r ω: the robot turns at (r_R − r_L) ω / B.
@@ -526,9 +535,7 @@ fn unequal_wheels_curve_while_the_odometry_believes_the_nominal_radii() {
     // A belief must be a valid geometry.
     let mut bad = nominal.geometry.clone();
     bad.wheel_radius_left = Some(-0.05);
-    let e = twin(&robot, &TwinEnv::default())
-        .with_odometry_geometry(&bad)
-        .unwrap_err();
+    let e = believing(&robot, &bad).unwrap_err();
     assert!(format!("{e:#}").contains("wheel_radius_left"), "{e:#}");
 }
 

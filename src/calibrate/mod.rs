@@ -187,7 +187,9 @@ impl Problem<'_> {
             return None;
         }
         self.evaluations.fetch_add(1, Ordering::Relaxed);
-        m.robot.validate().ok()?;
+        // One compiled model per evaluation (validated here); each segment
+        // starts its own state on it.
+        let m = m.compile().ok()?;
         let per: Vec<Option<Vec<f64>>> = self
             .segments
             .par_iter()
@@ -196,7 +198,7 @@ impl Problem<'_> {
                     return None;
                 }
                 let pred =
-                    predict_restart(m, &self.prepared[s.log], PlantKind::Twin, s.t0, &s.query)
+                    predict_restart(&m, &self.prepared[s.log], PlantKind::Twin, s.t0, &s.query)
                         .ok()?;
                 let mut r = Vec::with_capacity(3 * pred.len());
                 for (meas, p) in s.measured.iter().zip(&pred) {
@@ -474,21 +476,21 @@ pub fn calibrate(
     let r_start = match r_start {
         Some(r) => r,
         None => {
-            // Say why: the first segment's own error.
-            let why = problem
-                .segments
-                .iter()
-                .find_map(|s| {
+            // Say why: the model's own error, or the first segment's.
+            let why = match start.compile() {
+                Err(e) => Some(e),
+                Ok(compiled) => problem.segments.iter().find_map(|s| {
                     predict_restart(
-                        start,
+                        &compiled,
                         &problem.prepared[s.log],
                         PlantKind::Twin,
                         s.t0,
                         &s.query,
                     )
                     .err()
-                })
-                .map_or_else(String::new, |e| format!(": {e:#}"));
+                }),
+            }
+            .map_or_else(String::new, |e| format!(": {e:#}"));
             bail!("the starting model does not run on the logs{why}");
         }
     };

@@ -32,6 +32,7 @@ mod wheel_loop;
 mod world;
 
 use std::path::Path;
+use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use rapier2d_f64::math::Vector;
@@ -45,7 +46,7 @@ use self::contact::{BodyVel, FrictionLaw, WheelContact, caster_force, solve_whee
 use self::energy::{EnergyLedger, impulse_work};
 use self::steady::SteadyMotion;
 use self::wheel_loop::{Encoder, Odometry, SpeedPi};
-use self::world::{CHASSIS_TAG, RapierWorld};
+use self::world::{CHASSIS_TAG, RapierWorld, WorldTemplate};
 use crate::arena::Arena;
 use crate::error::Checker;
 use crate::geometry::Pose;
@@ -107,17 +108,15 @@ const CONTACT_RELEASE_S: f64 = 0.05;
 /// A wheel must grip this long before a new slide is a new slip onset [s].
 const SLIP_RELEASE_S: f64 = 0.1;
 
-/// The physics twin: a [`Plant`] moved only by forces.
-pub struct Twin {
-    rw: RapierWorld,
+/// The compiled model of a twin (MuJoCo's mjModel, Drake's System): every
+/// constant of the robot and its world, validated once and never changed by a
+/// run. Compile one with [`TwinModel::compile`], then start any number of
+/// [`TwinState`]s on it ([`TwinState::new`], [`reset`]) and advance them
+/// ([`step`]). `Send + Sync`: threads share one model (e.g. in an `Arc`).
+pub struct TwinModel {
     clock: Clock,
     loop_ticker: Ticker,
-    /// Physics steps taken.
-    k: u64,
-    /// The next step on which the wheel-speed loop fires (step 0 always does).
-    next_loop_step: u64,
     dt: f64,
-    // Robot constants.
     /// `[left, right]` true wheel radii [m].
     radii: [f64; 2],
     separation: f64,
@@ -127,73 +126,64 @@ pub struct Twin {
     /// Rapier's inverse mass and yaw inertia of the chassis (what its impulses use).
     inv_mass: f64,
     inv_inertia: f64,
+    /// Centre of mass in the body frame [m].
+    com: [f64; 2],
     caster_x: f64,
     /// Caster rolling-resistance coefficient (force = c N_caster).
     caster_coefficient: f64,
     motor: DcMotor,
     load_model: LoadModel,
-    /// The loads of the last step, and which contacts were lifted.
-    loads: NormalLoads,
-    lifted: [bool; 3],
-    /// Acceleration of the centre of mass over the last step, world frame [m/s²].
-    accel: Vector,
     friction: f64,
     contact_model: ContactModel,
     encoder: Encoder,
-    // Wheel state, [left, right].
-    pi: [SpeedPi; 2],
-    omega: [f64; 2],
-    angle: [f64; 2],
-    set: [f64; 2],
-    voltage: [f64; 2],
-    torque: [f64; 2],
-    slip: [[f64; 2]; 2],
-    last_contact_iterations: u32,
-    max_contact_iterations: u32,
-    /// Steps whose contact solve used all [`MAX_CONTACT_ITERATIONS`] (must stay 0).
-    contact_cap_hits: u64,
-    // Encoder memory of the last loop update.
-    last_read: [f64; 2],
-    last_loop_step: Option<u64>,
-    odometry: Odometry,
-    ledger: EnergyLedger,
-    /// Kinetic energy at construction [J].
-    initial_kinetic: f64,
-    // Event state.
-    motor_saturated: bool,
-    /// Per contact `[left, right, caster]`: in a lift episode, and steps loaded since.
-    lift_episode: [bool; 3],
-    loaded_steps: [u64; 3],
-    sliding: [bool; 2],
-    gripping_steps: [u64; 2],
+    /// The speed loop's gains, its integrator empty.
+    pi: SpeedPi,
+    /// The wheel radii and separation the odometry integrates with (the
+    /// robot's believed geometry; the true one unless compiled otherwise).
+    odometry_r: [f64; 2],
+    odometry_b: f64,
+    /// Steps a slide or a lift must be over before a new one is a new event.
     release_steps: u64,
-    /// Per obstacle: in a contact episode, and steps since it was last touched.
-    touching: Vec<bool>,
-    apart_steps: Vec<u64>,
+    /// Steps a contact must be broken before a new touch is a new collision.
     contact_release_steps: u64,
-    events: Vec<Event>,
-    collisions: Vec<Collision>,
-    // Run statistics.
-    loop_updates: u64,
-    loop_saturated: u64,
-    slip_steps: u64,
-    max_lateral_slip: f64,
-    min_wheel_load: f64,
+    /// Obstacles in the arena.
+    obstacles: usize,
+    world: WorldTemplate,
 }
 
-impl std::fmt::Debug for Twin {
+// A model is shared between threads: it must stay `Send + Sync`.
+const _: fn() = || {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<TwinModel>();
+};
+
+impl std::fmt::Debug for TwinModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Twin")
-            .field("step", &self.k)
-            .field("pose", &self.pose())
-            .field("omega", &self.omega)
+        f.debug_struct("TwinModel")
+            .field("dt", &self.dt)
+            .field("radii", &self.radii)
+            .field("separation", &self.separation)
+            .field("friction", &self.friction)
+            .field("contact_model", &self.contact_model)
+            .field("obstacles", &self.obstacles)
             .finish_non_exhaustive()
     }
 }
 
-impl Twin {
-    /// Build the twin with P at `initial`, at rest.
-    pub fn new(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Twin> {
+/// What [`TwinModel::compile`] may be told besides the robot and its world.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CompileOptions {
+    /// Let the odometry integrate the encoders with the wheel radii and the
+    /// separation of this geometry (the robot's nominal one, e.g. the asset
+    /// before a scenario's `[robot]` overrides) instead of the true ones. The
+    /// contacts keep the true radii. `None`: the true geometry.
+    pub odometry_geometry: Option<Geometry>,
+}
+
+impl TwinModel {
+    /// Compile `robot` in `env`: validate both, derive the motor, the loads,
+    /// the speed loop and the rapier world's recipe, once.
+    pub fn compile(robot: &Robot, env: &TwinEnv, opts: &CompileOptions) -> Result<TwinModel> {
         robot.validate()?;
         let clock = Clock::from_seconds(env.physics_dt)
             .map_err(|e| anyhow::anyhow!("twin `physics_dt`: {e}"))?;
@@ -215,19 +205,34 @@ impl Twin {
             .validate(&Checker::new(Path::new("<twin arena>")))
             .context("twin arena")?;
         let load_model = LoadModel::from_robot(robot, env.gravity)?;
-        let loads = load_model.static_loads();
-        let rw = RapierWorld::new(robot, env, initial)?;
-        let mp = rw.world.bodies[rw.chassis].mass_properties();
-        let (inv_mass, inv_inertia) = (mp.effective_inv_mass.x, mp.effective_world_inv_inertia);
+        let world = WorldTemplate::new(robot, env)?;
+        // Rapier's own inverse mass and inertia (pose-independent in the
+        // plane), read off a world laid out once.
+        let (inv_mass, inv_inertia) = {
+            let rw = world.build(Pose::default())?;
+            let mp = rw.world.bodies[rw.chassis].mass_properties();
+            (mp.effective_inv_mass.x, mp.effective_world_inv_inertia)
+        };
         let motor = DcMotor::from_robot(robot);
         let pi = SpeedPi::from_robot(robot, &motor);
-        let n = env.arena.obstacles.len();
-        Ok(Twin {
-            rw,
+        let (odometry_r, odometry_b) = match &opts.odometry_geometry {
+            None => (robot.wheel_radii(), robot.geometry.wheel_separation),
+            Some(believed) => {
+                let c = Checker::new(Path::new("<odometry geometry>"));
+                let radii = believed.wheel_radii();
+                for (k, r) in ["wheel_radius_left", "wheel_radius_right"]
+                    .iter()
+                    .zip(radii)
+                {
+                    c.positive(k, r)?;
+                }
+                c.positive("wheel_separation", believed.wheel_separation)?;
+                (radii, believed.wheel_separation)
+            }
+        };
+        Ok(TwinModel {
             clock,
             loop_ticker,
-            k: 0,
-            next_loop_step: 0,
             dt: clock.dt(),
             radii: robot.wheel_radii(),
             separation: robot.geometry.wheel_separation,
@@ -235,17 +240,170 @@ impl Twin {
             max_wheel_speed: robot.max_wheel_angular_speeds(),
             inv_mass,
             inv_inertia,
+            com: [robot.inertia.com_x, robot.inertia.com_y],
             caster_x: robot.wheels.caster_x,
             caster_coefficient: robot.wheels.caster_rolling_resistance,
             motor,
             load_model,
-            loads,
-            lifted: [false; 3],
-            accel: Vector::ZERO,
             friction: env.friction,
             contact_model: env.contact_model,
             encoder: Encoder::from_robot(robot),
-            pi: [pi; 2],
+            pi,
+            odometry_r,
+            odometry_b,
+            release_steps: clock.steps_in(SLIP_RELEASE_S).max(1),
+            contact_release_steps: clock.steps_in(CONTACT_RELEASE_S).max(1),
+            obstacles: env.arena.obstacles.len(),
+            world,
+        })
+    }
+
+    /// The physics clock (rapier's `dt`).
+    pub fn clock(&self) -> Clock {
+        self.clock
+    }
+
+    /// The static normal loads of the wheels and the caster \[N\].
+    pub fn static_loads(&self) -> NormalLoads {
+        self.load_model.static_loads()
+    }
+}
+
+/// How a [`TwinState`] starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TwinStart {
+    /// P at `pose`, at rest, the motors off and the loops empty.
+    AtRest(Pose),
+    /// P at `pose`, already moving: the chassis with forward speed `v` [m/s]
+    /// and yaw rate `omega` [rad/s] (body frame), each wheel spinning at its
+    /// rolling speed (v ∓ ω B/2)/r_i, and the encoders as if they had turned at
+    /// those speeds for one loop period before t = 0 (so the first loop update
+    /// measures the speed instead of a step from rest). An initial condition,
+    /// as for a restart from a measured state.
+    ///
+    /// The motors start where they hold that motion: each wheel's speed loop
+    /// holds the voltage that drives its wheel, at its rolling speed, with the
+    /// force the wheel must push with (the caster's rolling resistance and the
+    /// steady turn's inertial load, shared by the statics of `steady`) plus
+    /// the back-EMF and the viscous drag ([`DcMotor::holding_voltage`]); its
+    /// integrator is filled to match. A loop asked for the rolling speeds then
+    /// keeps the motion without the transient of integrators that start empty.
+    Moving { pose: Pose, v: f64, omega: f64 },
+}
+
+/// Everything of a twin that changes while it runs (MuJoCo's mjData, Drake's
+/// Context): the rapier world, the wheel spins, the speed loops' integrators,
+/// the odometry, the event trackers and the run statistics. A clone is a
+/// snapshot: the same state on the same model has the same future, bit for bit.
+#[derive(Clone)]
+pub struct TwinState {
+    rw: RapierWorld,
+    /// Physics steps taken.
+    k: u64,
+    /// The next step on which the wheel-speed loop fires (step 0 always does).
+    next_loop_step: u64,
+    /// The loads of the last step, and which contacts were lifted.
+    loads: NormalLoads,
+    lifted: [bool; 3],
+    /// Acceleration of the centre of mass over the last step, world frame [m/s²].
+    accel: Vector,
+    // Wheel state, [left, right].
+    pi: [SpeedPi; 2],
+    omega: [f64; 2],
+    angle: [f64; 2],
+    set: [f64; 2],
+    voltage: [f64; 2],
+    torque: [f64; 2],
+    slip: [[f64; 2]; 2],
+    last_contact_iterations: u32,
+    max_contact_iterations: u32,
+    /// Steps whose contact solve used all [`MAX_CONTACT_ITERATIONS`] (must stay 0).
+    contact_cap_hits: u64,
+    // Encoder memory of the last loop update.
+    last_read: [f64; 2],
+    last_loop_step: Option<u64>,
+    odometry: Odometry,
+    ledger: EnergyLedger,
+    /// Kinetic energy at the start [J].
+    initial_kinetic: f64,
+    // Event state.
+    motor_saturated: bool,
+    /// Per contact `[left, right, caster]`: in a lift episode, and steps loaded since.
+    lift_episode: [bool; 3],
+    loaded_steps: [u64; 3],
+    sliding: [bool; 2],
+    gripping_steps: [u64; 2],
+    /// Per obstacle: in a contact episode, and steps since it was last touched.
+    touching: Vec<bool>,
+    apart_steps: Vec<u64>,
+    events: Vec<Event>,
+    collisions: Vec<Collision>,
+    // Run statistics.
+    loop_updates: u64,
+    loop_saturated: u64,
+    slip_steps: u64,
+    max_lateral_slip: f64,
+    min_wheel_load: f64,
+}
+
+// A state moves to the thread that runs it.
+const _: fn() = || {
+    fn send<T: Send + Clone>() {}
+    send::<TwinState>();
+};
+
+impl std::fmt::Debug for TwinState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TwinState")
+            .field("step", &self.k)
+            .field("pose", &self.pose())
+            .field("omega", &self.omega)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Advance `state` by one physics step of `model` (the command it holds:
+/// [`TwinState::set_command`]).
+pub fn step(model: &TwinModel, state: &mut TwinState) {
+    state.step(model);
+}
+
+/// Start `state` anew from `start`: afterwards it is, and its future is, that of
+/// `TwinState::new(model, start)` (bit for bit). `state` may have run on
+/// another model.
+pub fn reset(model: &TwinModel, state: &mut TwinState, start: TwinStart) -> Result<()> {
+    *state = TwinState::new(model, start)?;
+    Ok(())
+}
+
+impl TwinState {
+    /// A state of `model` started as `start` says.
+    pub fn new(model: &TwinModel, start: TwinStart) -> Result<TwinState> {
+        match start {
+            TwinStart::AtRest(pose) => Self::at_rest(model, pose),
+            TwinStart::Moving { pose, v, omega } => {
+                if !(v.is_finite() && omega.is_finite()) {
+                    bail!("initial velocity must be finite, got v = {v} m/s, ω = {omega} rad/s");
+                }
+                let mut s = Self::at_rest(model, pose)?;
+                s.start_moving(model, v, omega);
+                Ok(s)
+            }
+        }
+    }
+
+    fn at_rest(m: &TwinModel, initial: Pose) -> Result<TwinState> {
+        let rw = m.world.build(initial)?;
+        let loads = m.load_model.static_loads();
+        let n = m.obstacles;
+        Ok(TwinState {
+            rw,
+            k: 0,
+            next_loop_step: 0,
+            loads,
+            lifted: [false; 3],
+            accel: Vector::ZERO,
+            pi: [m.pi; 2],
             omega: [0.0; 2],
             angle: [0.0; 2],
             set: [0.0; 2],
@@ -259,8 +417,8 @@ impl Twin {
             last_loop_step: None,
             odometry: Odometry {
                 pose: initial,
-                r: robot.wheel_radii(),
-                b: robot.geometry.wheel_separation,
+                r: m.odometry_r,
+                b: m.odometry_b,
             },
             ledger: EnergyLedger::default(),
             initial_kinetic: 0.0,
@@ -269,10 +427,8 @@ impl Twin {
             loaded_steps: [0; 3],
             sliding: [false; 2],
             gripping_steps: [0; 2],
-            release_steps: clock.steps_in(SLIP_RELEASE_S).max(1),
             touching: vec![false; n],
             apart_steps: vec![0; n],
-            contact_release_steps: clock.steps_in(CONTACT_RELEASE_S).max(1),
             events: Vec::new(),
             collisions: Vec::new(),
             loop_updates: 0,
@@ -283,32 +439,9 @@ impl Twin {
         })
     }
 
-    /// Build the twin with P at `initial`, already moving: the chassis with
-    /// forward speed `v` [m/s] and yaw rate `omega` [rad/s] (body frame), each
-    /// wheel spinning at its rolling speed (v ∓ ω B/2)/r_i, and the encoders
-    /// as if they had turned at those speeds for one loop period before t = 0
-    /// (so the first loop update measures the speed instead of a step from
-    /// rest). An initial condition, as for a restart from a measured state.
-    ///
-    /// The motors start where they hold that motion: each wheel's speed loop
-    /// holds the voltage that drives its wheel, at its rolling speed, with the
-    /// force the wheel must push with (the caster's rolling resistance and the
-    /// steady turn's inertial load, shared by the statics of `steady`) plus
-    /// the back-EMF and the viscous drag ([`DcMotor::holding_voltage`]); its
-    /// integrator is filled to match. A loop asked for the rolling speeds then
-    /// keeps the motion without the transient of integrators that start empty.
-    pub fn with_velocity(
-        robot: &Robot,
-        env: &TwinEnv,
-        initial: Pose,
-        v: f64,
-        omega: f64,
-    ) -> Result<Twin> {
-        if !(v.is_finite() && omega.is_finite()) {
-            bail!("initial velocity must be finite, got v = {v} m/s, ω = {omega} rad/s");
-        }
-        let mut twin = Twin::new(robot, env, initial)?;
-        let rb = &mut twin.rw.world.bodies[twin.rw.chassis];
+    /// The chassis, wheels, encoders and loops of [`TwinStart::Moving`].
+    fn start_moving(&mut self, m: &TwinModel, v: f64, omega: f64) {
+        let rb = &mut self.rw.world.bodies[self.rw.chassis];
         let pos = *rb.position();
         let heading = pos.rotation.transform_vector(Vector::X);
         // v_com = v_P + ω × (com − P).
@@ -316,72 +449,102 @@ impl Twin {
         rb.set_linvel(linvel, true);
         rb.set_angvel(omega, true);
         // Steady motion: the centre of mass accelerates centripetally, ω × v.
-        twin.accel = linvel.perp() * omega;
-        let half = 0.5 * twin.separation;
-        let period = twin.loop_ticker.period();
+        self.accel = linvel.perp() * omega;
+        let half = 0.5 * m.separation;
+        let period = m.loop_ticker.period();
         for (i, side) in [-1.0, 1.0].into_iter().enumerate() {
-            twin.omega[i] = (v + side * omega * half) / twin.radii[i];
-            twin.last_read[i] = twin.encoder.read(twin.angle[i] - twin.omega[i] * period);
+            self.omega[i] = (v + side * omega * half) / m.radii[i];
+            self.last_read[i] = m.encoder.read(self.angle[i] - self.omega[i] * period);
         }
-        (twin.loads, twin.lifted) = twin.load_model.loads(twin.body_accel());
-        twin.min_wheel_load = twin.loads.wheel[0].min(twin.loads.wheel[1]);
-        twin.hold_steady_motion(robot, v, omega);
-        twin.initial_kinetic = twin.kinetic_energy();
-        Ok(twin)
+        (self.loads, self.lifted) = m.load_model.loads(self.body_accel());
+        self.min_wheel_load = self.loads.wheel[0].min(self.loads.wheel[1]);
+        self.hold_steady_motion(m, v, omega);
+        self.initial_kinetic = self.kinetic_energy(m);
     }
 
     /// Start the motors and their loops at the voltages that hold the steady
     /// motion (v, ω) with the wheels at their current (rolling) speeds.
-    fn hold_steady_motion(&mut self, robot: &Robot, v: f64, omega: f64) {
+    fn hold_steady_motion(&mut self, m: &TwinModel, v: f64, omega: f64) {
         let motion = SteadyMotion {
             v,
             omega,
-            mass: 1.0 / self.inv_mass,
-            com: [robot.inertia.com_x, robot.inertia.com_y],
-            separation: self.separation,
+            mass: 1.0 / m.inv_mass,
+            com: m.com,
+            separation: m.separation,
         };
-        let vc = motion.velocity_at([self.caster_x, 0.0]);
+        let vc = motion.velocity_at([m.caster_x, 0.0]);
         let caster = caster_force(
-            self.caster_coefficient * self.loads.caster,
+            m.caster_coefficient * self.loads.caster,
             Vector::new(vc[0], vc[1]),
             CASTER_V_EPS,
         );
-        let (push, _) = motion.wheel_forces([caster.x, caster.y], self.caster_x);
+        let (push, _) = motion.wheel_forces([caster.x, caster.y], m.caster_x);
         for (i, &force) in push.iter().enumerate() {
             // The floor pushes the chassis with F_i and the rim back with
             // τ_i = r_i F_i. In a step the motor first spins the wheel up by
             // r_i F_i Δt / J (implicit in its speed, `DcMotor::advance_spin`)
             // and the contact takes that back: the torque is made at that speed.
-            let tau = self.radii[i] * force;
-            let spun = self.omega[i] + tau * self.dt / self.spin_inertia;
-            let (volts, _) = self.motor.holding_voltage(spun, tau);
+            let tau = m.radii[i] * force;
+            let spun = self.omega[i] + tau * m.dt / m.spin_inertia;
+            let (volts, _) = m.motor.holding_voltage(spun, tau);
             self.pi[i].hold(self.omega[i], volts);
             self.voltage[i] = volts;
-            self.torque[i] = self.motor.torque(volts, spun);
+            self.torque[i] = m.motor.torque(volts, spun);
         }
     }
 
-    /// Let the odometry integrate the encoders with the wheel radii and the
-    /// separation of `believed` (the robot's nominal geometry, e.g. the asset
-    /// before a scenario's `[robot]` overrides) instead of the true ones the
-    /// twin was built with. The contacts keep the true radii.
-    pub fn with_odometry_geometry(mut self, believed: &Geometry) -> Result<Twin> {
-        let c = Checker::new(Path::new("<odometry geometry>"));
-        let radii = believed.wheel_radii();
-        for (k, r) in ["wheel_radius_left", "wheel_radius_right"]
-            .iter()
-            .zip(radii)
-        {
-            c.positive(k, r)?;
+    /// Hold this command until the next one: the wheel speeds of `cmd`, each
+    /// clamped to its set-point limit (a non-finite one is 0).
+    pub fn set_command(&mut self, m: &TwinModel, cmd: &PlantCommand) {
+        self.set = std::array::from_fn(|i| {
+            let (w, lim) = (cmd.wheel_speeds[i], m.max_wheel_speed[i]);
+            if w.is_finite() {
+                w.clamp(-lim, lim)
+            } else {
+                0.0
+            }
+        });
+    }
+
+    /// True pose of P.
+    pub fn pose(&self) -> Pose {
+        let p = self.rw.world.bodies[self.rw.chassis].position();
+        Pose::new(p.translation.x, p.translation.y, p.rotation.angle())
+    }
+
+    /// True velocity of P, world frame [m/s].
+    pub fn velocity(&self) -> [f64; 2] {
+        let rb = &self.rw.world.bodies[self.rw.chassis];
+        let v = rb.velocity_at_point(rb.position().translation);
+        [v.x, v.y]
+    }
+
+    /// The encoder dead-reckoning estimate of P.
+    pub fn odometry(&self) -> Pose {
+        self.odometry.pose
+    }
+
+    /// The wheel signals of the last step.
+    pub fn wheels(&self) -> WheelSignals {
+        WheelSignals {
+            command: self.set,
+            speed: self.omega,
+            torque: self.torque,
+            voltage: self.voltage,
+            slip_longitudinal: [self.slip[0][0], self.slip[1][0]],
+            slip_lateral: [self.slip[0][1], self.slip[1][1]],
+            normal_load: self.loads.wheel,
+            caster_load: self.loads.caster,
         }
-        c.positive("wheel_separation", believed.wheel_separation)?;
-        self.odometry.r = radii;
-        self.odometry.b = believed.wheel_separation;
-        Ok(self)
+    }
+
+    /// The events since the last call (collisions, slip onsets, saturation, warnings).
+    pub fn drain_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
     }
 
     /// The normal loads of the wheels and the caster in the last step (at
-    /// construction: those of the initial motion) \[N\].
+    /// the start: those of the initial motion) \[N\].
     pub fn normal_loads(&self) -> NormalLoads {
         self.loads
     }
@@ -395,14 +558,12 @@ impl Twin {
     }
 
     /// Kinetic energy of the chassis (translation and yaw) and the wheel spins \[J\].
-    pub fn kinetic_energy(&self) -> f64 {
+    pub fn kinetic_energy(&self, m: &TwinModel) -> f64 {
         let rb = &self.rw.world.bodies[self.rw.chassis];
         let (v, w) = (rb.linvel(), rb.angvel());
-        0.5 * v.length_squared() / self.inv_mass
-            + 0.5 * w * w / self.inv_inertia
-            + 0.5
-                * self.spin_inertia
-                * (self.omega[0] * self.omega[0] + self.omega[1] * self.omega[1])
+        0.5 * v.length_squared() / m.inv_mass
+            + 0.5 * w * w / m.inv_inertia
+            + 0.5 * m.spin_inertia * (self.omega[0] * self.omega[0] + self.omega[1] * self.omega[1])
     }
 
     /// Physics steps taken so far.
@@ -420,22 +581,144 @@ impl Twin {
         self.rw.world.bodies[self.rw.chassis].angvel()
     }
 
+    /// Whole-run statistics so far.
+    pub fn dynamic_summary(&self, m: &TwinModel) -> DynamicSummary {
+        let frac = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        let e = &self.ledger;
+        let dke = self.kinetic_energy(m) - self.initial_kinetic;
+        DynamicSummary {
+            max_lateral_slip_m_s: self.max_lateral_slip,
+            slip_time_fraction: frac(self.slip_steps, self.k),
+            wheel_saturation_fraction: frac(self.loop_saturated, self.loop_updates),
+            max_contact_iterations: self.max_contact_iterations,
+            contact_iteration_cap_hits: self.contact_cap_hits,
+            min_wheel_load_n: self.min_wheel_load,
+            motor_work_j: e.motor_work,
+            friction_loss_j: e.friction_loss,
+            caster_loss_j: e.caster_loss,
+            viscous_loss_j: e.viscous_loss,
+            kinetic_energy_change_j: dke,
+            energy_j: e.electrical,
+            energy_residual_j: e.motor_work
+                - e.friction_loss
+                - e.caster_loss
+                - e.viscous_loss
+                - dke,
+            collisions: self.collisions.clone(),
+        }
+    }
+
+    /// Advance by one physics step of `m`.
+    pub fn step(&mut self, m: &TwinModel) {
+        if self.k == self.next_loop_step {
+            self.loop_update(m);
+            self.next_loop_step = m.loop_ticker.next_after(self.k);
+        }
+        // Normal loads from the statics under the last step's acceleration.
+        let (loads, lifted) = m.load_model.loads(self.body_accel());
+        self.loads = loads;
+        self.record_lift(m, lifted);
+        // Motors act on the wheel spins first (semi-implicit).
+        for i in 0..2 {
+            let w0 = self.omega[i];
+            let u = m
+                .motor
+                .advance_spin(self.voltage[i], w0, m.spin_inertia, m.dt);
+            self.omega[i] = u.omega;
+            self.torque[i] = u.torque;
+            self.ledger.motor(m.dt, &m.motor, self.voltage[i], w0, &u);
+        }
+        let rb = &self.rw.world.bodies[self.rw.chassis];
+        let pos = *rb.position();
+        let v_start = rb.linvel();
+        let mut body = BodyVel {
+            inv_mass: m.inv_mass,
+            inv_inertia: m.inv_inertia,
+            com: rb.center_of_mass(),
+            linvel: v_start,
+            angvel: rb.angvel(),
+        };
+        let t = pos.rotation.transform_vector(Vector::X);
+        let n = t.perp();
+        // Caster rolling resistance, from the velocity before the wheel solve.
+        let caster_point = pos * Vector::new(m.caster_x, 0.0);
+        let vc0 = body.velocity_at(caster_point);
+        let caster_impulse =
+            caster_force(m.caster_coefficient * loads.caster, vc0, CASTER_V_EPS) * m.dt;
+        body.apply_impulse(caster_impulse, caster_point);
+        let vc1 = body.velocity_at(caster_point);
+        self.ledger.caster_loss -= impulse_work(
+            [caster_impulse.x, caster_impulse.y],
+            [vc0.x, vc0.y],
+            [vc1.x, vc1.y],
+        );
+        let half = 0.5 * m.separation;
+        let contacts: [WheelContact; 2] = std::array::from_fn(|i| WheelContact {
+            point: pos * Vector::new(0.0, if i == 0 { half } else { -half }),
+            t,
+            n,
+            limit: m.friction * loads.wheel[i] * m.dt,
+        });
+        let law = match m.contact_model {
+            ContactModel::Constraint => FrictionLaw::Rigid,
+            ContactModel::SlipTyre => FrictionLaw::Tyre {
+                slip_saturation: TYRE_SLIP_SATURATION,
+            },
+        };
+        let sol = solve_wheels(
+            &mut body,
+            &mut self.omega,
+            &contacts,
+            m.radii,
+            m.spin_inertia,
+            law,
+        );
+        for i in 0..2 {
+            self.ledger.friction_loss -=
+                impulse_work(sol.impulse[i], sol.slip_before[i], sol.slip[i]);
+        }
+        self.max_contact_iterations = self.max_contact_iterations.max(sol.iterations);
+        if !sol.converged {
+            self.contact_cap_hit(m, sol.iterations);
+        }
+        self.slip = sol.slip;
+        self.last_contact_iterations = sol.iterations;
+        // The step's impulses as one impulse at the centre of mass and one
+        // angular impulse: rapier's `apply_impulse_at_point` three times, summed
+        // (the body never sleeps: nothing to wake).
+        let mut linear = caster_impulse;
+        let mut angular = (caster_point - body.com).perp_dot(caster_impulse);
+        for (c, j) in contacts.iter().zip(sol.impulse) {
+            let p = t * j[0] + n * j[1];
+            linear += p;
+            angular += (c.point - body.com).perp_dot(p);
+        }
+        let rb = &mut self.rw.world.bodies[self.rw.chassis];
+        rb.apply_impulse(linear, false);
+        rb.apply_torque_impulse(angular, false);
+        self.rw.step();
+        self.accel = (self.rw.world.bodies[self.rw.chassis].linvel() - v_start) / m.dt;
+        for i in 0..2 {
+            self.angle[i] += self.omega[i] * m.dt;
+        }
+        self.detect_collisions(m);
+        self.record_slip(m, sol.sliding);
+        self.k += 1;
+    }
+
     /// Wheel-speed loop update: read the encoders, dead-reckon, set the voltages.
-    fn loop_update(&mut self) {
+    fn loop_update(&mut self, m: &TwinModel) {
         let k = self.k;
-        let read = [
-            self.encoder.read(self.angle[0]),
-            self.encoder.read(self.angle[1]),
-        ];
+        let read = [m.encoder.read(self.angle[0]), m.encoder.read(self.angle[1])];
         let (period, d) = match self.last_loop_step {
             Some(k0) => (
-                (k - k0) as f64 * self.dt,
+                (k - k0) as f64 * m.dt,
                 [read[0] - self.last_read[0], read[1] - self.last_read[1]],
             ),
             // The first update: `last_read` is the reading one period before
             // t = 0 (zero at rest; see `with_velocity`).
             None => (
-                self.loop_ticker.period(),
+                m.loop_ticker.period(),
                 [read[0] - self.last_read[0], read[1] - self.last_read[1]],
             ),
         };
@@ -444,11 +727,11 @@ impl Twin {
         }
         let mut saturated = [false; 2];
         for i in 0..2 {
-            let measured = match self.encoder.rad_per_tick {
+            let measured = match m.encoder.rad_per_tick {
                 Some(_) => d[i] / period,
                 None => self.omega[i],
             };
-            let out = self.pi[i].update(self.set[i], measured, period, &self.motor, self.omega[i]);
+            let out = self.pi[i].update(self.set[i], measured, period, &m.motor, self.omega[i]);
             self.voltage[i] = out.voltage;
             saturated[i] = out.saturated;
         }
@@ -465,7 +748,7 @@ impl Twin {
                     _ => "right motor",
                 };
                 self.events.push(Event {
-                    t_ns: self.clock.t_ns(k),
+                    t_ns: m.clock.t_ns(k),
                     kind: EventKind::Saturation,
                     message: format!(
                         "{which} saturated (voltage {:.2} V / {:.2} V)",
@@ -479,7 +762,7 @@ impl Twin {
 
     /// Chassis–arena contacts after the rapier step; records contact starts
     /// (a contact broken for less than [`CONTACT_RELEASE_S`] continues its episode).
-    fn detect_collisions(&mut self) {
+    fn detect_collisions(&mut self, m: &TwinModel) {
         if self.touching.is_empty() {
             return;
         }
@@ -490,7 +773,7 @@ impl Twin {
             }
         }
         let w = &self.rw.world;
-        let t_ns = self.clock.t_ns(self.k + 1);
+        let t_ns = m.clock.t_ns(self.k + 1);
         for pair in w.narrow_phase.contact_pairs_with(self.rw.chassis_collider) {
             let other = if pair.collider1 == self.rw.chassis_collider {
                 pair.collider2
@@ -535,7 +818,7 @@ impl Twin {
             }
         }
         for (on, &apart) in self.touching.iter_mut().zip(&self.apart_steps) {
-            if apart >= self.contact_release_steps {
+            if apart >= m.contact_release_steps {
                 *on = false;
             }
         }
@@ -547,10 +830,10 @@ impl Twin {
     /// Out of line, off the step's hot path.
     #[cold]
     #[inline(never)]
-    fn contact_cap_hit(&mut self, iterations: u32) {
+    fn contact_cap_hit(&mut self, m: &TwinModel, iterations: u32) {
         if self.contact_cap_hits == 0 {
             self.events.push(Event {
-                t_ns: self.clock.t_ns(self.k),
+                t_ns: m.clock.t_ns(self.k),
                 kind: EventKind::Warning,
                 message: format!(
                     "wheel-floor contact: the Coulomb solve stopped at its cap of {iterations} \
@@ -562,7 +845,7 @@ impl Twin {
         self.contact_cap_hits += 1;
     }
 
-    fn record_lift(&mut self, lifted: [bool; 3]) {
+    fn record_lift(&mut self, m: &TwinModel, lifted: [bool; 3]) {
         self.lifted = lifted;
         self.min_wheel_load = self
             .min_wheel_load
@@ -573,7 +856,7 @@ impl Twin {
                     self.lift_episode[i] = true;
                     let a = self.body_accel();
                     self.events.push(Event {
-                        t_ns: self.clock.t_ns(self.k),
+                        t_ns: m.clock.t_ns(self.k),
                         kind: EventKind::Warning,
                         message: format!(
                             "{name} lifts: its load would go negative at an acceleration of \
@@ -585,7 +868,7 @@ impl Twin {
                 self.loaded_steps[i] = 0;
             } else if self.lift_episode[i] {
                 self.loaded_steps[i] += 1;
-                if self.loaded_steps[i] >= self.release_steps {
+                if self.loaded_steps[i] >= m.release_steps {
                     self.lift_episode[i] = false;
                 }
             }
@@ -593,7 +876,7 @@ impl Twin {
     }
 
     /// Slip statistics and slip-onset events (with hysteresis) for this step.
-    fn record_slip(&mut self, sliding: [bool; 2]) {
+    fn record_slip(&mut self, m: &TwinModel, sliding: [bool; 2]) {
         if sliding[0] || sliding[1] {
             self.slip_steps += 1;
         }
@@ -603,7 +886,7 @@ impl Twin {
                 if !self.sliding[i] {
                     self.sliding[i] = true;
                     self.events.push(Event {
-                        t_ns: self.clock.t_ns(self.k),
+                        t_ns: m.clock.t_ns(self.k),
                         kind: EventKind::SlipOnset,
                         message: format!(
                             "{} wheel slides (slip {:.3} m/s along, {:.3} m/s across)",
@@ -616,7 +899,7 @@ impl Twin {
                 self.gripping_steps[i] = 0;
             } else if self.sliding[i] {
                 self.gripping_steps[i] += 1;
-                if self.gripping_steps[i] >= self.release_steps {
+                if self.gripping_steps[i] >= m.release_steps {
                     self.sliding[i] = false;
                 }
             }
@@ -624,172 +907,155 @@ impl Twin {
     }
 }
 
+/// The physics twin as a [`Plant`] for the sampled loop: a shared compiled
+/// [`TwinModel`] and its own [`TwinState`]. A clone is a snapshot (it shares
+/// the model and copies the state).
+#[derive(Clone)]
+pub struct Twin {
+    model: Arc<TwinModel>,
+    state: TwinState,
+}
+
+impl std::fmt::Debug for Twin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Twin")
+            .field("step", &self.state.k)
+            .field("pose", &self.state.pose())
+            .field("omega", &self.state.omega)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Twin {
+    /// Compile `robot` in `env` and start P at `initial`, at rest.
+    pub fn new(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Twin> {
+        let model = TwinModel::compile(robot, env, &CompileOptions::default())?;
+        Twin::from_model(Arc::new(model), TwinStart::AtRest(initial))
+    }
+
+    /// Compile `robot` in `env` and start P at `initial`, already moving
+    /// ([`TwinStart::Moving`]).
+    pub fn with_velocity(
+        robot: &Robot,
+        env: &TwinEnv,
+        initial: Pose,
+        v: f64,
+        omega: f64,
+    ) -> Result<Twin> {
+        if !(v.is_finite() && omega.is_finite()) {
+            bail!("initial velocity must be finite, got v = {v} m/s, ω = {omega} rad/s");
+        }
+        let model = TwinModel::compile(robot, env, &CompileOptions::default())?;
+        Twin::from_model(
+            Arc::new(model),
+            TwinStart::Moving {
+                pose: initial,
+                v,
+                omega,
+            },
+        )
+    }
+
+    /// The twin of a scenario: its robot in its world, the odometry with the
+    /// asset's nominal geometry, P at the initial pose, at rest.
+    pub fn for_scenario(sc: &crate::scenario::Scenario) -> Result<Twin> {
+        let opts = CompileOptions {
+            odometry_geometry: Some(sc.nominal_geometry.clone()),
+        };
+        let model = TwinModel::compile(&sc.robot, &sc.env, &opts)?;
+        Twin::from_model(Arc::new(model), TwinStart::AtRest(sc.initial_pose))
+    }
+
+    /// A twin of a compiled model, started as `start` says.
+    pub fn from_model(model: Arc<TwinModel>, start: TwinStart) -> Result<Twin> {
+        let state = TwinState::new(&model, start)?;
+        Ok(Twin { model, state })
+    }
+
+    /// Start anew from `start` on the same model ([`reset`]).
+    pub fn reset(&mut self, start: TwinStart) -> Result<()> {
+        reset(&self.model, &mut self.state, start)
+    }
+
+    /// The compiled model.
+    pub fn model(&self) -> &Arc<TwinModel> {
+        &self.model
+    }
+
+    /// The state (clone it for a snapshot).
+    pub fn state(&self) -> &TwinState {
+        &self.state
+    }
+
+    /// Put a state back (e.g. a snapshot taken on this model).
+    pub fn set_state(&mut self, state: TwinState) {
+        self.state = state;
+    }
+
+    /// The normal loads of the wheels and the caster in the last step (at
+    /// construction: those of the initial motion) \[N\].
+    pub fn normal_loads(&self) -> NormalLoads {
+        self.state.normal_loads()
+    }
+
+    /// Acceleration of the centre of mass over the last step, body frame
+    /// (x forward, y left) [m/s²]: what the next step's loads use.
+    pub fn body_accel(&self) -> [f64; 2] {
+        self.state.body_accel()
+    }
+
+    /// Kinetic energy of the chassis (translation and yaw) and the wheel spins \[J\].
+    pub fn kinetic_energy(&self) -> f64 {
+        self.state.kinetic_energy(&self.model)
+    }
+
+    /// Physics steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.state.steps()
+    }
+
+    /// Newton iterations the last contact solve took (0: a closed-form case).
+    pub fn last_contact_iterations(&self) -> u32 {
+        self.state.last_contact_iterations()
+    }
+
+    /// Yaw rate of the chassis [rad/s].
+    pub fn yaw_rate(&self) -> f64 {
+        self.state.yaw_rate()
+    }
+}
+
 impl Plant for Twin {
     fn set_command(&mut self, cmd: &PlantCommand) {
-        self.set = std::array::from_fn(|i| {
-            let (w, lim) = (cmd.wheel_speeds[i], self.max_wheel_speed[i]);
-            if w.is_finite() {
-                w.clamp(-lim, lim)
-            } else {
-                0.0
-            }
-        });
+        self.state.set_command(&self.model, cmd);
     }
 
     fn step(&mut self) {
-        if self.k == self.next_loop_step {
-            self.loop_update();
-            self.next_loop_step = self.loop_ticker.next_after(self.k);
-        }
-        // Normal loads from the statics under the last step's acceleration.
-        let (loads, lifted) = self.load_model.loads(self.body_accel());
-        self.loads = loads;
-        self.record_lift(lifted);
-        // Motors act on the wheel spins first (semi-implicit).
-        for i in 0..2 {
-            let w0 = self.omega[i];
-            let u = self
-                .motor
-                .advance_spin(self.voltage[i], w0, self.spin_inertia, self.dt);
-            self.omega[i] = u.omega;
-            self.torque[i] = u.torque;
-            self.ledger
-                .motor(self.dt, &self.motor, self.voltage[i], w0, &u);
-        }
-        let rb = &self.rw.world.bodies[self.rw.chassis];
-        let pos = *rb.position();
-        let v_start = rb.linvel();
-        let mut body = BodyVel {
-            inv_mass: self.inv_mass,
-            inv_inertia: self.inv_inertia,
-            com: rb.center_of_mass(),
-            linvel: v_start,
-            angvel: rb.angvel(),
-        };
-        let t = pos.rotation.transform_vector(Vector::X);
-        let n = t.perp();
-        // Caster rolling resistance, from the velocity before the wheel solve.
-        let caster_point = pos * Vector::new(self.caster_x, 0.0);
-        let vc0 = body.velocity_at(caster_point);
-        let caster_impulse =
-            caster_force(self.caster_coefficient * loads.caster, vc0, CASTER_V_EPS) * self.dt;
-        body.apply_impulse(caster_impulse, caster_point);
-        let vc1 = body.velocity_at(caster_point);
-        self.ledger.caster_loss -= impulse_work(
-            [caster_impulse.x, caster_impulse.y],
-            [vc0.x, vc0.y],
-            [vc1.x, vc1.y],
-        );
-        let half = 0.5 * self.separation;
-        let contacts: [WheelContact; 2] = std::array::from_fn(|i| WheelContact {
-            point: pos * Vector::new(0.0, if i == 0 { half } else { -half }),
-            t,
-            n,
-            limit: self.friction * loads.wheel[i] * self.dt,
-        });
-        let law = match self.contact_model {
-            ContactModel::Constraint => FrictionLaw::Rigid,
-            ContactModel::SlipTyre => FrictionLaw::Tyre {
-                slip_saturation: TYRE_SLIP_SATURATION,
-            },
-        };
-        let sol = solve_wheels(
-            &mut body,
-            &mut self.omega,
-            &contacts,
-            self.radii,
-            self.spin_inertia,
-            law,
-        );
-        for i in 0..2 {
-            self.ledger.friction_loss -=
-                impulse_work(sol.impulse[i], sol.slip_before[i], sol.slip[i]);
-        }
-        self.max_contact_iterations = self.max_contact_iterations.max(sol.iterations);
-        if !sol.converged {
-            self.contact_cap_hit(sol.iterations);
-        }
-        self.slip = sol.slip;
-        self.last_contact_iterations = sol.iterations;
-        // The step's impulses as one impulse at the centre of mass and one
-        // angular impulse: rapier's `apply_impulse_at_point` three times, summed
-        // (the body never sleeps: nothing to wake).
-        let mut linear = caster_impulse;
-        let mut angular = (caster_point - body.com).perp_dot(caster_impulse);
-        for (c, j) in contacts.iter().zip(sol.impulse) {
-            let p = t * j[0] + n * j[1];
-            linear += p;
-            angular += (c.point - body.com).perp_dot(p);
-        }
-        let rb = &mut self.rw.world.bodies[self.rw.chassis];
-        rb.apply_impulse(linear, false);
-        rb.apply_torque_impulse(angular, false);
-        self.rw.step();
-        self.accel = (self.rw.world.bodies[self.rw.chassis].linvel() - v_start) / self.dt;
-        for i in 0..2 {
-            self.angle[i] += self.omega[i] * self.dt;
-        }
-        self.detect_collisions();
-        self.record_slip(sol.sliding);
-        self.k += 1;
+        self.state.step(&self.model);
     }
 
     fn pose(&self) -> Pose {
-        let p = self.rw.world.bodies[self.rw.chassis].position();
-        Pose::new(p.translation.x, p.translation.y, p.rotation.angle())
+        self.state.pose()
     }
 
     fn velocity(&self) -> [f64; 2] {
-        let rb = &self.rw.world.bodies[self.rw.chassis];
-        let v = rb.velocity_at_point(rb.position().translation);
-        [v.x, v.y]
+        self.state.velocity()
     }
 
     fn odometry(&self) -> Option<Pose> {
-        Some(self.odometry.pose)
+        Some(self.state.odometry())
     }
 
     fn wheels(&self) -> Option<WheelSignals> {
-        Some(WheelSignals {
-            command: self.set,
-            speed: self.omega,
-            torque: self.torque,
-            voltage: self.voltage,
-            slip_longitudinal: [self.slip[0][0], self.slip[1][0]],
-            slip_lateral: [self.slip[0][1], self.slip[1][1]],
-            normal_load: self.loads.wheel,
-            caster_load: self.loads.caster,
-        })
+        Some(self.state.wheels())
     }
 
     fn drain_events(&mut self) -> Vec<Event> {
-        std::mem::take(&mut self.events)
+        self.state.drain_events()
     }
 
     fn dynamic_summary(&self) -> Option<DynamicSummary> {
-        let frac = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
-        let e = &self.ledger;
-        let dke = self.kinetic_energy() - self.initial_kinetic;
-        Some(DynamicSummary {
-            max_lateral_slip_m_s: self.max_lateral_slip,
-            slip_time_fraction: frac(self.slip_steps, self.k),
-            wheel_saturation_fraction: frac(self.loop_saturated, self.loop_updates),
-            max_contact_iterations: self.max_contact_iterations,
-            contact_iteration_cap_hits: self.contact_cap_hits,
-            min_wheel_load_n: self.min_wheel_load,
-            motor_work_j: e.motor_work,
-            friction_loss_j: e.friction_loss,
-            caster_loss_j: e.caster_loss,
-            viscous_loss_j: e.viscous_loss,
-            kinetic_energy_change_j: dke,
-            energy_j: e.electrical,
-            energy_residual_j: e.motor_work
-                - e.friction_loss
-                - e.caster_loss
-                - e.viscous_loss
-                - dke,
-            collisions: self.collisions.clone(),
-        })
+        Some(self.state.dynamic_summary(&self.model))
     }
 }
 
@@ -820,7 +1086,7 @@ mod tests {
     fn rapier_mass_properties_are_the_assets() {
         let robot = Robot::garcia();
         let twin = Twin::new(&robot, &TwinEnv::default(), Pose::new(1.0, 2.0, 0.5)).unwrap();
-        let rb = &twin.rw.world.bodies[twin.rw.chassis];
+        let rb = &twin.state.rw.world.bodies[twin.state.rw.chassis];
         assert!((rb.mass() - robot.inertia.mass).abs() < 1e-12);
         let mp = rb.mass_properties();
         assert!((mp.effective_world_inv_inertia - 1.0 / robot.inertia.yaw_inertia).abs() < 1e-9);
@@ -869,12 +1135,18 @@ mod tests {
             let start = Pose::new(0.1, -0.05, 0.2);
             let mut primed = Twin::with_velocity(&robot, &env, start, 0.2, 0.3).unwrap();
             let mut plain = Twin::with_velocity(&robot, &env, start, 0.2, 0.3).unwrap();
-            plain.rw = RapierWorld::unprimed(&robot, &env, start).unwrap();
+            plain.state.rw = WorldTemplate::new(&robot, &env)
+                .unwrap()
+                .unprimed(start)
+                .unwrap();
             {
                 // The same initial motion in the unprimed world.
-                let (a, b) = (&primed.rw.world.bodies[primed.rw.chassis], plain.rw.chassis);
+                let (a, b) = (
+                    &primed.state.rw.world.bodies[primed.state.rw.chassis],
+                    plain.state.rw.chassis,
+                );
                 let (v, w) = (a.linvel(), a.angvel());
-                let rb = &mut plain.rw.world.bodies[b];
+                let rb = &mut plain.state.rw.world.bodies[b];
                 rb.set_linvel(v, true);
                 rb.set_angvel(w, true);
             }

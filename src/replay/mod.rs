@@ -27,6 +27,8 @@
 
 pub mod recording;
 
+use std::sync::Arc;
+
 use anyhow::{Context, Result, bail};
 
 use crate::geometry::{Pose, wrap_angle};
@@ -35,7 +37,7 @@ use crate::metrics::rms;
 use crate::open_loop::simulate;
 use crate::plant::PlantCommand;
 use crate::plant::kinematic::Unicycle;
-use crate::plant::twin::{Twin, TwinEnv};
+use crate::plant::twin::{CompileOptions, Twin, TwinEnv, TwinModel, TwinStart};
 use crate::robot::Robot;
 use crate::scenario::Scenario;
 use crate::schedule::Clock;
@@ -162,6 +164,30 @@ impl ReplayModel {
     pub fn clock(&self) -> Result<Clock> {
         Clock::from_seconds(self.env.physics_dt).map_err(|e| anyhow::anyhow!("physics dt: {e}"))
     }
+
+    /// Compile the model once for any number of predictions: the physics
+    /// clock and the twin's [`TwinModel`] (validated here, not per prediction).
+    pub fn compile(&self) -> Result<CompiledReplay> {
+        let clock = self.clock()?;
+        let twin = TwinModel::compile(&self.robot, &self.env, &CompileOptions::default())?;
+        Ok(CompiledReplay {
+            twin: Arc::new(twin),
+            clock,
+            latency: self.latency,
+        })
+    }
+}
+
+/// A [`ReplayModel`] compiled for predictions ([`ReplayModel::compile`]):
+/// every prediction starts a new twin state on the one `twin` model.
+#[derive(Debug, Clone)]
+pub struct CompiledReplay {
+    /// The twin's compiled model.
+    pub twin: Arc<TwinModel>,
+    /// The physics clock.
+    pub clock: Clock,
+    /// Delay of the logged poses behind the robot \[s\].
+    pub latency: f64,
 }
 
 /// Where a prediction starts.
@@ -276,9 +302,9 @@ pub fn anchor(log: &Log, t0: f64) -> (Pose, f64, f64) {
     (Pose::new(x, y, psi), v, omega)
 }
 
-/// Build the twin at `pose`, moving at forward speed `v` and yaw rate `omega`.
-fn start_twin(model: &ReplayModel, pose: Pose, v: f64, omega: f64) -> Result<Twin> {
-    Twin::with_velocity(&model.robot, &model.env, pose, v, omega)
+/// Start the twin at `pose`, moving at forward speed `v` and yaw rate `omega`.
+fn start_twin(model: &CompiledReplay, pose: Pose, v: f64, omega: f64) -> Result<Twin> {
+    Twin::from_model(model.twin.clone(), TwinStart::Moving { pose, v, omega })
 }
 
 /// The plant's predicted log poses at the log times `query` (all after `t0`),
@@ -286,14 +312,14 @@ fn start_twin(model: &ReplayModel, pose: Pose, v: f64, omega: f64) -> Result<Twi
 /// anchor fit's ([`Start::Smoothed`]), with the fit's speeds, or at rest if
 /// `t0` is the log's first pose and the log says the robot stood still there.
 pub fn predict(
-    model: &ReplayModel,
+    model: &CompiledReplay,
     prepared: &Prepared<'_>,
     kind: PlantKind,
     t0: f64,
     start: Start,
     query: &[f64],
 ) -> Result<Vec<Pose>> {
-    let clock = model.clock()?;
+    let clock = model.clock;
     let (fitted, v, omega) = anchor(prepared.log, t0);
     let pose = match start {
         Start::Smoothed => fitted,
@@ -332,7 +358,7 @@ pub fn predict(
 /// the anchor fit's pose. At the log's first pose it is [`predict`] from the
 /// measured pose.
 pub fn predict_restart(
-    model: &ReplayModel,
+    model: &CompiledReplay,
     prepared: &Prepared<'_>,
     kind: PlantKind,
     t0: f64,
@@ -437,7 +463,7 @@ fn max_abs(v: &[f64]) -> f64 {
 }
 
 /// The log from its first pose, on both plants.
-pub fn track(model: &ReplayModel, prepared: &Prepared<'_>) -> Result<Track> {
+pub fn track(model: &CompiledReplay, prepared: &Prepared<'_>) -> Result<Track> {
     let t0 = prepared.log.start();
     let query = &prepared.times[1..];
     let start = prepared.log.poses[0].value;
@@ -485,7 +511,7 @@ pub fn windows(prepared: &Prepared<'_>, horizon: f64) -> Vec<(f64, usize)> {
 
 /// Error at the end of each `horizon` window, each anchored at its start (in parallel).
 pub fn horizon_errors(
-    model: &ReplayModel,
+    model: &CompiledReplay,
     prepared: &Prepared<'_>,
     kind: PlantKind,
     horizon: f64,
@@ -513,7 +539,7 @@ pub fn horizon_errors(
 }
 
 fn errors(
-    model: &ReplayModel,
+    model: &CompiledReplay,
     prepared: &Prepared<'_>,
     tr: &Track,
     kind: PlantKind,
@@ -549,15 +575,18 @@ pub fn replay(model: &ReplayModel, log: &Log, horizons: &[f64]) -> Result<(Repla
         check_horizon("--horizons", h, &[log])?;
     }
     let prepared = Prepared::new(log, model.conv);
-    let tr = track(model, &prepared).context("replay from the log's first pose")?;
+    let compiled = model
+        .compile()
+        .context("replay from the log's first pose")?;
+    let tr = track(&compiled, &prepared).context("replay from the log's first pose")?;
     let report = ReplayReport {
         log: log.source.display().to_string(),
         duration_s: log.duration(),
         poses: log.poses.len(),
         commands: prepared.commands.len(),
         latency_s: model.latency,
-        twin: errors(model, &prepared, &tr, PlantKind::Twin, horizons)?,
-        kinematic: errors(model, &prepared, &tr, PlantKind::Kinematic, horizons)?,
+        twin: errors(&compiled, &prepared, &tr, PlantKind::Twin, horizons)?,
+        kinematic: errors(&compiled, &prepared, &tr, PlantKind::Kinematic, horizons)?,
     };
     // The JSON report writes a non-finite number as null: never let one through.
     for (kind, e) in [

@@ -3,8 +3,9 @@
 use anyhow::{Context, Result, bail};
 use rapier2d_f64::math::Vector;
 use rapier2d_f64::prelude::{
-    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, RevoluteJointBuilder,
-    RigidBodyBuilder, RigidBodyHandle,
+    CCDSolver, ColliderBuilder, ColliderHandle, CollisionPipeline, IntegrationParameters,
+    MassProperties, PhysicsPipeline, PhysicsWorld, RevoluteJointBuilder, RigidBodyBuilder,
+    RigidBodyHandle,
 };
 
 use super::TwinEnv;
@@ -15,45 +16,70 @@ use crate::robot::Robot;
 /// Marks the chassis collider in `user_data`; obstacles carry their index.
 pub const CHASSIS_TAG: u128 = u128::MAX;
 
-/// The rapier side of the twin.
+/// The rapier side of a twin's state: its world (the sets that change: bodies,
+/// colliders, islands, broad and narrow phase, joints) and the handles of the
+/// chassis.
 pub struct RapierWorld {
     pub world: PhysicsWorld,
     pub chassis: RigidBodyHandle,
     pub chassis_collider: ColliderHandle,
 }
 
-impl RapierWorld {
-    pub fn new(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Self> {
-        Self::build(robot, env, initial, true)
-    }
-
-    /// The same world without [`prime_joint_buffers`] (for the test that the
-    /// priming changes nothing).
-    #[cfg(test)]
-    pub fn unprimed(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Self> {
-        Self::build(robot, env, initial, false)
-    }
-
-    fn build(robot: &Robot, env: &TwinEnv, initial: Pose, prime: bool) -> Result<Self> {
-        if !initial.is_finite() {
-            bail!("initial pose must be finite, got {initial:?}");
+/// A snapshot: every set of the world is cloned (rapier's snapshot contents);
+/// the physics pipeline and the CCD solver are workspaces only (rapier's docs
+/// on `PhysicsPipeline` and `PhysicsWorld::ccd_solver`), not `Clone`, and are
+/// made anew. The new pipeline is primed as a fresh world's is
+/// ([`primed_pipeline`]), so that the clone steps as fast as the original.
+/// Cloned between steps, where no broad-phase optimisation is pending (a step
+/// with dt > 0 joins it before it returns, and the zero-dt step of the
+/// construction defers none: its broad-phase update is a first pass).
+impl Clone for RapierWorld {
+    fn clone(&self) -> Self {
+        let w = &self.world;
+        let world = PhysicsWorld {
+            gravity: w.gravity,
+            integration_parameters: w.integration_parameters,
+            physics_pipeline: primed_pipeline(w.integration_parameters),
+            collision_pipeline: CollisionPipeline::new(),
+            islands: w.islands.clone(),
+            broad_phase: w.broad_phase.clone(),
+            narrow_phase: w.narrow_phase.clone(),
+            bodies: w.bodies.clone(),
+            colliders: w.colliders.clone(),
+            impulse_joints: w.impulse_joints.clone(),
+            multibody_joints: w.multibody_joints.clone(),
+            soft_bodies: w.soft_bodies.clone(),
+            ccd_solver: CCDSolver::new(),
+        };
+        Self {
+            world,
+            chassis: self.chassis,
+            chassis_collider: self.chassis_collider,
         }
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::ZERO;
-        world.integration_parameters.dt = env.physics_dt;
-        // Recycled contact pairs keep stale points (up to 5 cm off); the
-        // collision report needs the current distances.
-        world.integration_parameters.contact_recycling = false;
-        if prime {
-            prime_joint_buffers(&mut world);
-        }
+    }
+}
+
+/// The recipe of a twin's rapier world, compiled once per model: the chassis
+/// body (its mass properties) and collider, the arena's colliders (their
+/// shapes checked here) and the step. [`WorldTemplate::build`] lays a world
+/// out from it with the chassis at a pose.
+#[derive(Clone)]
+pub struct WorldTemplate {
+    physics_dt: f64,
+    body: RigidBodyBuilder,
+    collider: ColliderBuilder,
+    obstacles: Vec<ColliderBuilder>,
+}
+
+impl WorldTemplate {
+    /// The chassis of `robot` and the arena of `env` (an obstacle rapier
+    /// refuses is an error naming it).
+    pub fn new(robot: &Robot, env: &TwinEnv) -> Result<Self> {
         let g = &robot.geometry;
         let m = &robot.inertia;
         // Body origin = P, the axle midpoint; the mass properties are set
         // explicitly and the collider has zero density so it adds nothing.
         let body = RigidBodyBuilder::dynamic()
-            .translation(Vector::new(initial.x, initial.y))
-            .rotation(initial.psi)
             .linear_damping(0.0)
             .angular_damping(0.0)
             .can_sleep(false)
@@ -67,27 +93,97 @@ impl RapierWorld {
             .translation(Vector::new(centre_x, 0.0))
             .density(0.0)
             .user_data(CHASSIS_TAG);
-        let (chassis, chassis_collider) = world.insert(body, collider);
-        for (i, o) in env.arena.obstacles.iter().enumerate() {
-            let c = obstacle_collider(o)
-                .with_context(|| format!("arena.obstacles[{i}]"))?
-                .user_data(i as u128);
-            world.insert_collider(c, None);
+        let obstacles = env
+            .arena
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                Ok(obstacle_collider(o)
+                    .with_context(|| format!("arena.obstacles[{i}]"))?
+                    .user_data(i as u128))
+            })
+            .collect::<Result<_>>()?;
+        Ok(Self {
+            physics_dt: env.physics_dt,
+            body,
+            collider,
+            obstacles,
+        })
+    }
+
+    /// A new world with the chassis at `initial`, at rest.
+    pub fn build(&self, initial: Pose) -> Result<RapierWorld> {
+        self.build_primed(initial, true)
+    }
+
+    /// The same world without [`prime_joint_buffers`] (for the test that the
+    /// priming changes nothing).
+    #[cfg(test)]
+    pub fn unprimed(&self, initial: Pose) -> Result<RapierWorld> {
+        self.build_primed(initial, false)
+    }
+
+    fn build_primed(&self, initial: Pose, prime: bool) -> Result<RapierWorld> {
+        if !initial.is_finite() {
+            bail!("initial pose must be finite, got {initial:?}");
+        }
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::ZERO;
+        world.integration_parameters.dt = self.physics_dt;
+        // Recycled contact pairs keep stale points (up to 5 cm off); the
+        // collision report needs the current distances.
+        world.integration_parameters.contact_recycling = false;
+        if prime {
+            prime_joint_buffers(&mut world);
+        }
+        let body = self
+            .body
+            .clone()
+            .translation(Vector::new(initial.x, initial.y))
+            .rotation(initial.psi);
+        let (chassis, chassis_collider) = world.insert(body, self.collider.clone());
+        for c in &self.obstacles {
+            world.insert_collider(c.clone(), None);
         }
         // A zero-dt step only applies the user changes (mass properties, poses).
         world.integration_parameters.dt = 0.0;
         world.step();
-        world.integration_parameters.dt = env.physics_dt;
-        Ok(Self {
+        world.integration_parameters.dt = self.physics_dt;
+        Ok(RapierWorld {
             world,
             chassis,
             chassis_collider,
         })
     }
+}
+
+impl RapierWorld {
+    /// The world of `robot` in `env` with the chassis at `initial`, at rest.
+    pub fn new(robot: &Robot, env: &TwinEnv, initial: Pose) -> Result<Self> {
+        WorldTemplate::new(robot, env)?.build(initial)
+    }
 
     pub fn step(&mut self) {
         self.world.step();
     }
+}
+
+/// A new physics pipeline primed as [`prime_joint_buffers`] primes a new
+/// world's, on a throw-away world with the same integration parameters: its
+/// joint buffers allocated, then one step of the emptied world so that its
+/// joint selection is empty again (a world that has no joints, as the twin's,
+/// may reuse the selection the pipeline holds: the pipeline invalidates the
+/// joint set's memo only on its own first step, which was the throw-away's).
+/// Workspace only: the future of the world it then steps does not depend on
+/// it (test `a_clone_has_the_same_future_bit_for_bit`).
+fn primed_pipeline(params: IntegrationParameters) -> PhysicsPipeline {
+    let mut scratch = PhysicsWorld::new();
+    scratch.gravity = Vector::ZERO;
+    scratch.integration_parameters = params;
+    prime_joint_buffers(&mut scratch);
+    scratch.step();
+    std::mem::take(&mut scratch.physics_pipeline)
 }
 
 /// Joints one colour must hold for rapier to lay it out in SIMD chunks
