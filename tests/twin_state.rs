@@ -96,8 +96,8 @@ fn future(m: &TwinModel, s: &mut TwinState, n: u64) -> Vec<(Vec<u64>, Vec<String
         .collect()
 }
 
-/// Clone `s` after each of `at` steps (the first a clone before any step),
-/// run original and clone `then` steps further on the same commands, and
+/// Clone `s` when it has taken each of `at` steps (0: before any step), run
+/// the original and the clone `then` steps further on the same commands, and
 /// require the same fingerprint after every step. Returns the original's summary.
 fn assert_clones_share_the_future(
     what: &str,
@@ -107,6 +107,10 @@ fn assert_clones_share_the_future(
     then: u64,
 ) -> garcia_twin::plant::DynamicSummary {
     for &k in at {
+        assert!(
+            s.steps() <= k,
+            "{what}: clone points {at:?} closer than {then} steps"
+        );
         while s.steps() < k {
             let c = command(s.steps());
             s.set_command(m, &c);
@@ -114,15 +118,11 @@ fn assert_clones_share_the_future(
         }
         let _ = s.drain_events();
         let mut snapshot = s.clone();
-        let mut original = s.clone();
-        let a = future(m, &mut original, then);
+        let a = future(m, &mut s, then);
         let b = future(m, &mut snapshot, then);
         for (i, (x, y)) in a.iter().zip(&b).enumerate() {
             assert_eq!(x, y, "{what}: clone at step {k}, {i} steps on");
         }
-        // The clone left the original's own future alone too.
-        let c = future(m, &mut s.clone(), then);
-        assert_eq!(a, c, "{what}: clone at step {k}");
     }
     s.dynamic_summary(m)
 }
@@ -156,9 +156,13 @@ fn a_clone_is_a_snapshot_into_the_wall_bit_for_bit() {
     let robot = Robot::garcia();
     let m = compiled(&robot, &wall_env(0.8));
     let s = TwinState::new(&m, TwinStart::AtRest(Pose::new(0.0, 0.0, 0.1))).unwrap();
-    // Before any step, while driving up, in the first contact, pressed on the wall.
-    let d = assert_clones_share_the_future("wall", &m, s, &[0, 300, 1400, 2600], 1200);
-    assert!(!d.collisions.is_empty(), "never reached the wall: {d:?}");
+    // Before any step, while driving up, over the first contact (at 1.8 s),
+    // pressed on the wall.
+    let d = assert_clones_share_the_future("wall", &m, s, &[0, 1500, 3000], 1200);
+    assert!(
+        d.collisions.iter().any(|c| (1.5..2.7).contains(&c.t_s)),
+        "no collision in a clone's window: {d:?}"
+    );
 }
 
 #[test]
@@ -171,7 +175,7 @@ fn a_clone_is_a_snapshot_while_sliding_on_ice_bit_for_bit() {
         omega: 1.0,
     };
     let s = TwinState::new(&m, start).unwrap();
-    let d = assert_clones_share_the_future("μ = 0.1", &m, s, &[0, 1, 500, 1700], 1000);
+    let d = assert_clones_share_the_future("μ = 0.1", &m, s, &[0, 1001, 2500], 1000);
     assert!(d.slip_time_fraction > 0.0, "never slid: {d:?}");
     assert!(d.wheel_saturation_fraction > 0.0, "never saturated: {d:?}");
 }

@@ -122,6 +122,8 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     let chunks = (steps / chunk).max(1) * u64::from(a.repeat.max(1));
     let mut tw = crate::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose)?;
     tw.set_command(&cmd);
+    // A snapshot of it (a new, primed rapier pipeline over the cloned sets).
+    let mut snap = tw.clone();
     let mut bare = crate::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?;
     // The same body coasting at the twin's speed under these commands (r ω̄,
     // r Δω / B) and touched every step as the twin touches it.
@@ -134,6 +136,7 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         crate::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?
             .driven(v, w);
     let (mut t_step, mut t_bare, mut t_coast) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    let mut t_snap = f64::INFINITY;
     let time = |f: &mut dyn FnMut(), best: &mut f64| {
         let t = Instant::now();
         f();
@@ -146,8 +149,9 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             &mut || (0..chunk).for_each(|_| coasting.step()),
             &mut t_coast,
         );
+        time(&mut || (0..chunk).for_each(|_| snap.step()), &mut t_snap);
     }
-    std::hint::black_box((tw.pose(), bare.pose(), coasting.pose()));
+    std::hint::black_box((tw.pose(), bare.pose(), coasting.pose(), snap.pose()));
     let us = |t: f64| t / chunk as f64 * 1e6;
     println!(
         "  physics step: twin {:.2} µs, bare rapier {:.2} µs  (ratio {:.2}; fastest of {chunks} interleaved chunks of {chunk} steps)",
@@ -159,6 +163,52 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         "  physics step against the bare body moving at the twin's speed, accessed each step as the twin does: {:.2} µs  (ratio {:.2}: the twin's own cost)",
         us(t_coast),
         t_step / t_coast
+    );
+
+    println!(
+        "  physics step of a cloned twin (a snapshot): {:.2} µs  (ratio {:.2} to the twin's)",
+        us(t_snap),
+        t_snap / t_step
+    );
+    // What a twin costs to make: compiling its model (validation, loads,
+    // the rapier world's recipe), starting a state on it, cloning a state.
+    let model = std::sync::Arc::new(crate::plant::twin::TwinModel::compile(
+        &sc.robot,
+        &sc.env,
+        &crate::plant::twin::CompileOptions::default(),
+    )?);
+    let start = crate::plant::twin::TwinStart::Moving {
+        pose: sc.initial_pose,
+        v,
+        omega: w,
+    };
+    let n = 200;
+    let mut t_compile = f64::INFINITY;
+    let mut t_start = f64::INFINITY;
+    let mut t_clone = f64::INFINITY;
+    for _ in 0..n {
+        let t = Instant::now();
+        let m = crate::plant::twin::TwinModel::compile(
+            &sc.robot,
+            &sc.env,
+            &crate::plant::twin::CompileOptions::default(),
+        )?;
+        t_compile = t_compile.min(t.elapsed().as_secs_f64());
+        std::hint::black_box(&m);
+        let t = Instant::now();
+        let st = crate::plant::twin::TwinState::new(&model, start)?;
+        t_start = t_start.min(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let cl = st.clone();
+        t_clone = t_clone.min(t.elapsed().as_secs_f64());
+        std::hint::black_box((st.pose(), cl.pose()));
+    }
+    println!(
+        "  twin model compile {:.1} µs, state start {:.1} µs, state clone {:.1} µs  (fastest of {n}; a physics step {:.2} µs)",
+        t_compile * 1e6,
+        t_start * 1e6,
+        t_clone * 1e6,
+        us(t_step)
     );
 
     // Calibration: four parameters on a 60 s log (once: it takes seconds).
