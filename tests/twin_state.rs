@@ -7,17 +7,17 @@ mod common;
 use std::sync::Arc;
 
 use common::*;
-use garcia_twin::arena::{Arena, Obstacle};
-use garcia_twin::geometry::{Pose, wrap_angle};
-use garcia_twin::plant::kinematic::Unicycle;
-use garcia_twin::plant::twin::{
+use garcia_twin::model::arena::{Arena, Obstacle};
+use garcia_twin::model::clock::Clock;
+use garcia_twin::model::geometry::{Pose, wrap_angle};
+use garcia_twin::model::robot::Robot;
+use garcia_twin::sim::plant::kinematic::Unicycle;
+use garcia_twin::sim::plant::twin::{
     CompileOptions, Twin, TwinEnv, TwinModel, TwinStart, TwinState, reset, step,
 };
-use garcia_twin::plant::{Plant, PlantCommand};
-use garcia_twin::robot::Robot;
-use garcia_twin::scenario::Scenario;
-use garcia_twin::schedule::Clock;
-use garcia_twin::sensor::PoseSensor;
+use garcia_twin::sim::plant::{Plant, PlantCommand};
+use garcia_twin::sim::scenario::Scenario;
+use garcia_twin::sim::sensor::PoseSensor;
 
 /// Every number a state shows, as bits, and its events: two states with
 /// equal fingerprints after every step have the same observable future.
@@ -105,7 +105,7 @@ fn assert_clones_share_the_future(
     mut s: TwinState,
     at: &[u64],
     then: u64,
-) -> garcia_twin::plant::DynamicSummary {
+) -> garcia_twin::sim::plant::DynamicSummary {
     for &k in at {
         assert!(
             s.steps() <= k,
