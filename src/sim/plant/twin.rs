@@ -113,6 +113,31 @@ const SLIP_RELEASE_S: f64 = 0.1;
 /// run. Compile one with [`TwinModel::compile`], then start any number of
 /// [`TwinState`]s on it ([`TwinState::new`], [`reset`]) and advance them
 /// ([`step`]). `Send + Sync`: threads share one model (e.g. in an `Arc`).
+///
+/// ```
+/// use garcia_twin::model::{geometry::Pose, robot::Robot};
+/// use garcia_twin::sim::plant::PlantCommand;
+/// use garcia_twin::sim::plant::twin::{
+///     CompileOptions, TwinEnv, TwinModel, TwinStart, TwinState, step,
+/// };
+///
+/// let model = TwinModel::compile(&Robot::garcia(), &TwinEnv::default(), &CompileOptions::default())?;
+/// let mut state = TwinState::new(&model, TwinStart::AtRest(Pose::default()))?;
+/// let cmd = PlantCommand { wheel_speeds: [8.0, 9.0], ..PlantCommand::default() };
+/// state.set_command(&model, &cmd);
+/// for _ in 0..500 {
+///     step(&model, &mut state);
+/// }
+/// // A clone is a snapshot: the same state, the same future, bit for bit.
+/// let mut snapshot = state.clone();
+/// for _ in 0..500 {
+///     step(&model, &mut state);
+///     step(&model, &mut snapshot);
+/// }
+/// assert_eq!(snapshot.pose(), state.pose());
+/// assert!(state.pose().x > 0.1);
+/// # Ok::<(), anyhow::Error>(())
+/// ```
 pub struct TwinModel {
     clock: Clock,
     loop_ticker: Ticker,
