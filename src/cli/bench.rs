@@ -150,6 +150,12 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             &mut || (0..chunk).for_each(|_| coasting.step()),
             &mut t_coast,
         );
+    }
+    // The snapshot's step against the twin's, in their own interleaved chunks
+    // (the three-way figures above stay comparable with earlier builds').
+    let mut t_orig = f64::INFINITY;
+    for _ in 0..chunks {
+        time(&mut || (0..chunk).for_each(|_| tw.step()), &mut t_orig);
         time(&mut || (0..chunk).for_each(|_| snap.step()), &mut t_snap);
     }
     std::hint::black_box((tw.pose(), bare.pose(), coasting.pose(), snap.pose()));
@@ -169,7 +175,7 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     println!(
         "  physics step of a cloned twin (a snapshot): {:.2} µs  (ratio {:.2} to the twin's)",
         us(t_snap),
-        t_snap / t_step
+        t_snap / t_orig
     );
     // What a twin costs to make: compiling its model (validation, loads,
     // the rapier world's recipe), starting a state on it, cloning a state.
