@@ -89,6 +89,20 @@ pub(super) fn cmd_bench(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         st.twin_s / st.coasting_s
     );
 
+    println!(
+        "  physics step of a cloned twin (a snapshot): {:.2} µs  (ratio {:.2} to the twin's)",
+        us(st.snapshot_s),
+        st.snapshot_s / st.original_s
+    );
+    let (t_compile, t_start, t_clone) = bench::construction(&sc, 200)?;
+    println!(
+        "  twin model compile {:.1} µs, state start {:.1} µs, state clone {:.1} µs  (fastest of 200; a physics step {:.2} µs)",
+        us(t_compile),
+        us(t_start),
+        us(t_clone),
+        us(st.twin_s)
+    );
+
     // Calibration: four parameters on a 60 s log (once: it takes seconds).
     let (cal, t) = bench::calibration(&sc)?;
     println!(

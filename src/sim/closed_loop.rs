@@ -139,13 +139,8 @@ pub(super) fn sampled_plant(
         ),
         Model::Dynamic => (
             Box::new(
-                crate::sim::plant::twin::Twin::new(
-                    &scenario.robot,
-                    &scenario.env,
-                    scenario.initial_pose,
-                )
-                .and_then(|t| t.with_odometry_geometry(&scenario.nominal_geometry))
-                .map_err(|e| SimError::Setup(format!("{e:#}")))?,
+                crate::sim::plant::twin::Twin::for_scenario(scenario)
+                    .map_err(|e| SimError::Setup(format!("{e:#}")))?,
             ),
             "dynamic",
         ),

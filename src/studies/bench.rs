@@ -100,6 +100,12 @@ pub struct StepTimes {
     /// A bare step of the body coasting at the twin's speed, touched every
     /// step as the twin touches it [s].
     pub coasting_s: f64,
+    /// A step of a cloned twin (a snapshot: a new, primed rapier pipeline
+    /// over the cloned sets) [s], and of the original in the same
+    /// interleaved chunks [s].
+    pub snapshot_s: f64,
+    /// The original twin's step, timed against the snapshot's [s].
+    pub original_s: f64,
     /// Chunks timed, each of [`StepTimes::chunk`] steps.
     pub chunks: u64,
     /// Steps per chunk.
@@ -120,6 +126,7 @@ pub fn physics_step(sc: &Scenario, repeat: u32) -> anyhow::Result<StepTimes> {
     let chunks = (steps / chunk).max(1) * u64::from(repeat.max(1));
     let mut tw = crate::sim::plant::twin::Twin::new(&sc.robot, &sc.env, sc.initial_pose)?;
     tw.set_command(&cmd);
+    let mut snap = tw.clone();
     let mut bare =
         crate::sim::plant::twin::bare_rapier_step_world(&sc.robot, &sc.env, sc.initial_pose)?;
     // The same body coasting at the twin's speed under these commands (r ω̄,
@@ -146,15 +153,52 @@ pub fn physics_step(sc: &Scenario, repeat: u32) -> anyhow::Result<StepTimes> {
             &mut t_coast,
         );
     }
-    std::hint::black_box((tw.pose(), bare.pose(), coasting.pose()));
+    // The snapshot's step against the twin's, in their own interleaved chunks
+    // (the three-way figures above stay comparable with earlier builds').
+    let (mut t_orig, mut t_snap) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..chunks {
+        time(&mut || (0..chunk).for_each(|_| tw.step()), &mut t_orig);
+        time(&mut || (0..chunk).for_each(|_| snap.step()), &mut t_snap);
+    }
+    std::hint::black_box((tw.pose(), bare.pose(), coasting.pose(), snap.pose()));
     let per = |t: f64| t / chunk as f64;
     Ok(StepTimes {
         twin_s: per(t_step),
         bare_s: per(t_bare),
         coasting_s: per(t_coast),
+        snapshot_s: per(t_snap),
+        original_s: per(t_orig),
         chunks,
         chunk,
     })
+}
+
+/// What a twin costs to make, fastest of `n` [s]: compiling its model
+/// (validation, loads, the rapier world's recipe), starting a state on it,
+/// and cloning a state.
+pub fn construction(sc: &Scenario, n: u32) -> anyhow::Result<(f64, f64, f64)> {
+    use crate::sim::plant::twin::{CompileOptions, TwinModel, TwinStart, TwinState};
+    let model = TwinModel::compile(&sc.robot, &sc.env, &CompileOptions::default())?;
+    let start = TwinStart::Moving {
+        pose: sc.initial_pose,
+        v: 0.2,
+        omega: 0.1,
+    };
+    let (mut t_compile, mut t_start, mut t_clone) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for _ in 0..n.max(1) {
+        let t = Instant::now();
+        let m = TwinModel::compile(&sc.robot, &sc.env, &CompileOptions::default())?;
+        t_compile = t_compile.min(t.elapsed().as_secs_f64());
+        std::hint::black_box(&m);
+        let t = Instant::now();
+        let st = TwinState::new(&model, start)?;
+        t_start = t_start.min(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let cl = st.clone();
+        t_clone = t_clone.min(t.elapsed().as_secs_f64());
+        std::hint::black_box((st.pose(), cl.pose()));
+    }
+    Ok((t_compile, t_start, t_clone))
 }
 
 /// Calibrating four parameters on a 60 s log of `sc` on a perturbed twin
