@@ -6,9 +6,10 @@
 //!
 //! [`run`] runs a scenario on a plant, open or closed loop as the scenario
 //! says. The closed loop's types and entry points are re-exported here
-//! (`sim::RunOptions`, `sim::Observer`, …) for users of the library; the
-//! crate's own modules import them from `sim::closed_loop`, where they are
-//! defined, so that the module graph has no cycle through this file.
+//! (`sim::RunOptions`, `sim::Observer`, …) for the layers above and for
+//! users of the library; the modules inside `sim` import them from
+//! `sim::closed_loop`, where they are defined, so that the module graph has
+//! no cycle through this file.
 
 pub mod closed_loop;
 pub mod controller;

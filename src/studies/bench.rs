@@ -22,7 +22,7 @@ use crate::studies::compare::{self, CompareOptions, ScenarioComparison};
 use crate::studies::sweep::results::{ResultsWriter, Schema};
 use crate::studies::sweep::{self, JobOptions, Plan, Record, Row, Shard, Spec, Status};
 
-/// The fastest of `repeat` (at least one) calls of `f` [s].
+/// The fastest of `repeat` (at least one) calls of `f` \[s\].
 pub fn best_of(repeat: u32, f: &mut dyn FnMut() -> anyhow::Result<()>) -> anyhow::Result<f64> {
     let mut best = f64::INFINITY;
     for _ in 0..repeat.max(1) {
@@ -52,7 +52,7 @@ pub enum RunCase {
     Twin,
 }
 
-/// The best time of `repeat` runs of `sc` as `case` says, the rows kept in memory [s].
+/// The best time of `repeat` runs of `sc` as `case` says, the rows kept in memory \[s\].
 pub fn time_run(sc: &Scenario, case: RunCase, repeat: u32) -> anyhow::Result<f64> {
     match case {
         RunCase::KinematicContinuous => {
@@ -72,7 +72,7 @@ pub fn time_run(sc: &Scenario, case: RunCase, repeat: u32) -> anyhow::Result<f64
 }
 
 /// The best time of `repeat` twin runs of `sc` recorded to an .rrd file in a
-/// temporary directory [s], and the file's size [bytes].
+/// temporary directory \[s\], and the file's size \[bytes\].
 pub fn time_recording(sc: &Scenario, repeat: u32) -> anyhow::Result<(f64, u64)> {
     let dir = std::env::temp_dir().join(format!("garcia-twin-bench-{}", std::process::id()));
     let file = dir.join("bench.rrd");
@@ -93,12 +93,12 @@ pub fn time_recording(sc: &Scenario, repeat: u32) -> anyhow::Result<(f64, u64)> 
 /// One physics step of the twin against bare rapier steps of the same body.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepTimes {
-    /// The twin's step (contacts, motors, inner loop, rapier) [s].
+    /// The twin's step (contacts, motors, inner loop, rapier) \[s\].
     pub twin_s: f64,
-    /// A bare rapier step of the same body and colliders [s].
+    /// A bare rapier step of the same body and colliders \[s\].
     pub bare_s: f64,
     /// A bare step of the body coasting at the twin's speed, touched every
-    /// step as the twin touches it [s].
+    /// step as the twin touches it \[s\].
     pub coasting_s: f64,
     /// Chunks timed, each of [`StepTimes::chunk`] steps.
     pub chunks: u64,
@@ -158,7 +158,7 @@ pub fn physics_step(sc: &Scenario, repeat: u32) -> anyhow::Result<StepTimes> {
 }
 
 /// Calibrating four parameters on a 60 s log of `sc` on a perturbed twin
-/// ([`calibrate::bench_case`]), once: the calibration and its time [s].
+/// ([`calibrate::bench_case`]), once: the calibration and its time \[s\].
 pub fn calibration(sc: &Scenario) -> anyhow::Result<(Calibration, f64)> {
     let (log, model, params) = calibrate::bench_case(sc)?;
     let t = Instant::now();
@@ -172,7 +172,7 @@ pub fn calibration(sc: &Scenario) -> anyhow::Result<(Calibration, f64)> {
 }
 
 /// Every controller over the shipped comparison set ([`compare::DEFAULT_DIR`])
-/// on the twin, once, on the current rayon pool: the comparison and its time [s].
+/// on the twin, once, on the current rayon pool: the comparison and its time \[s\].
 pub fn comparison(
     stop: Option<&'static AtomicBool>,
 ) -> anyhow::Result<(Vec<ScenarioComparison>, f64)> {
@@ -206,18 +206,18 @@ pub struct SweepBench {
 /// Where the time of one sweep run goes, outside the simulation and in it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunOverheads {
-    /// The simulation of one run [s].
+    /// The simulation of one run \[s\].
     pub simulation_s: f64,
-    /// Building the run's scenario from the plan [s].
+    /// Building the run's scenario from the plan \[s\].
     pub variant_s: f64,
-    /// Its metrics [s].
+    /// Its metrics \[s\].
     pub metrics_s: f64,
-    /// Writing its Parquet row [s].
+    /// Writing its Parquet row \[s\].
     pub row_s: f64,
 }
 
 impl RunOverheads {
-    /// Everything outside the simulation [s].
+    /// Everything outside the simulation \[s\].
     pub fn outside_s(&self) -> f64 {
         self.variant_s + self.metrics_s + self.row_s
     }
@@ -228,9 +228,9 @@ impl RunOverheads {
 pub struct PeakMemory {
     /// Runs of the sweep (a k1 × k2 grid, at least the runs asked for).
     pub runs: u64,
-    /// Peak resident memory [KiB].
+    /// Peak resident memory \[KiB\].
     pub kib: u64,
-    /// Wall time of the child [s].
+    /// Wall time of the child \[s\].
     pub wall_s: f64,
 }
 
