@@ -98,7 +98,7 @@ fn a_copied_loop_state_on_the_unicycle_has_the_same_future() {
             tr
         };
     drive(&mut plant, &mut state, &mut shaper, 50);
-    let (mut p2, mut s2, mut sh2) = (plant.try_clone().unwrap(), state.clone(), shaper);
+    let (mut p2, mut s2, mut sh2) = (plant.clone(), state.clone(), shaper);
     let a = drive(&mut plant, &mut state, &mut shaper, 200);
     let b = drive(&mut p2, &mut s2, &mut sh2, 200);
     assert_eq!(format!("{:?}", a.samples), format!("{:?}", b.samples));

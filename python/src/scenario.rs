@@ -100,12 +100,14 @@ impl PyScenario {
         self.doc.keys()
     }
 
-    /// The value of `key` as the compiled scenario uses it (a number, text,
-    /// true/false or a list). A key the file leaves out gives its default.
+    /// The value of `key` as the file (or its asset) gives it: a number,
+    /// text, true/false or a list; a number the file leaves out gives the
+    /// registry's default, and None where there is none (a law's own
+    /// defaults, say).
     /// An unknown key raises `KeyError` naming the nearest keys.
     fn get<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
         self.doc.check_key(key).map_err(PyKeyError::new_err)?;
-        match self.doc.get(key, &self.compiled) {
+        match self.doc.get(key) {
             Some(v) => toml_to_py(py, &v),
             None => Ok(py.None().into_bound(py)),
         }
@@ -158,11 +160,17 @@ impl PyScenario {
         describe_key(py, key)
     }
 
-    /// The scenario as TOML text: the file with every `set` applied (the
-    /// robot asset's edited keys under `[robot]`). `garcia-twin run` of that
-    /// text, saved beside the original file, runs this scenario.
+    /// The scenario as TOML text: the file with every `set` of its keys
+    /// applied (the asset's are in `asset_to_toml()`). Saved beside the
+    /// original file, `garcia-twin run` of it runs this scenario.
     fn to_toml(&self) -> String {
         self.doc.to_toml()
+    }
+
+    /// The robot asset as TOML text, with every `set` of its keys
+    /// (`geometry.wheel_radius`, `motor.resistance`, …).
+    fn asset_to_toml(&self) -> Option<String> {
+        self.doc.asset_to_toml()
     }
 
     fn __repr__(&self) -> String {
@@ -235,8 +243,8 @@ fn describe_param(d: &Bound<'_, PyDict>, p: &Param) -> PyResult<()> {
 /// "unknown key `x`; did you mean `y`?" over every registry key.
 pub(crate) fn unknown_key_message(key: &str) -> String {
     let mut all: Vec<&str> = registry::PARAMS.iter().map(|p| p.key).collect();
-    all.extend(registry::OTHER_SCENARIO_KEYS.iter().copied());
-    let near = garcia_twin::studies::sweep::close_to(&registry::strip_indices(key), &all);
+    all.extend(garcia_twin::sim::document::known_keys());
+    let near = garcia_twin::model::registry::close_to(&registry::strip_indices(key), &all);
     match near.as_slice() {
         [] => format!("unknown key `{key}` (scenario.keys() lists them)"),
         [one] => format!("unknown key `{key}`; did you mean `{one}`?"),

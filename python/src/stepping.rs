@@ -17,6 +17,7 @@ use crate::scenario::PyScenario;
 
 /// Everything a stepped run changes: the plant, the loop, the shaper's
 /// closest point and the rows so far. A copy of it is a snapshot.
+#[derive(Clone)]
 pub(crate) struct Episode {
     pub(crate) plant: AnyPlant,
     pub(crate) state: LoopState,
@@ -27,17 +28,6 @@ pub(crate) struct Episode {
 }
 
 impl Episode {
-    /// A copy of the whole state.
-    pub(crate) fn try_clone(&self) -> Option<Self> {
-        Some(Self {
-            plant: self.plant.try_clone()?,
-            state: self.state.clone(),
-            shaper: self.shaper,
-            trace: self.trace.clone(),
-            failed: self.failed.clone(),
-        })
-    }
-
     /// A run of `sc` on `model` at its start, standing at its first update.
     pub(crate) fn start(
         sc: &Scenario,
@@ -241,11 +231,7 @@ impl PySim {
     fn snapshot(&self) -> PyResult<Snapshot> {
         Ok(Snapshot {
             scenario: Arc::as_ptr(&self.sc) as *const () as usize,
-            ep: self.ep.try_clone().ok_or_else(|| {
-                pyo3::exceptions::PyNotImplementedError::new_err(
-                    "snapshots of the physics twin need the model/state split",
-                )
-            })?,
+            ep: self.ep.clone(),
         })
     }
 
@@ -256,10 +242,7 @@ impl PySim {
                 "this snapshot was taken from another Sim",
             ));
         }
-        self.ep = snap
-            .ep
-            .try_clone()
-            .expect("a snapshot's state was copied once");
+        self.ep = snap.ep.clone();
         Ok(())
     }
 

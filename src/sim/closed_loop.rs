@@ -127,7 +127,8 @@ pub struct RunEnd {
 }
 
 /// A plant the sampled loop can own: the ideal unicycle or the physics twin.
-#[derive(Debug)]
+/// `Clone` is a snapshot of its whole state (the twin's model is shared).
+#[derive(Debug, Clone)]
 pub enum AnyPlant {
     /// The sampled unicycle of eq. 3.
     Kinematic(Unicycle),
@@ -143,13 +144,8 @@ impl AnyPlant {
                 AnyPlant::Kinematic(Unicycle::new(scenario.initial_pose, scenario.clock().dt()))
             }
             Model::Dynamic => AnyPlant::Dynamic(Box::new(
-                crate::sim::plant::twin::Twin::new(
-                    &scenario.robot,
-                    &scenario.env,
-                    scenario.initial_pose,
-                )
-                .and_then(|t| t.with_odometry_geometry(&scenario.nominal_geometry))
-                .map_err(|e| SimError::Setup(format!("{e:#}")))?,
+                crate::sim::plant::twin::Twin::for_scenario(scenario)
+                    .map_err(|e| SimError::Setup(format!("{e:#}")))?,
             )),
         })
     }
@@ -167,14 +163,6 @@ impl AnyPlant {
         match self {
             AnyPlant::Kinematic(p) => p,
             AnyPlant::Dynamic(p) => p.as_mut(),
-        }
-    }
-
-    /// A copy of the plant's whole state (None where the plant cannot be copied yet).
-    pub fn try_clone(&self) -> Option<Self> {
-        match self {
-            AnyPlant::Kinematic(p) => Some(AnyPlant::Kinematic(p.clone())),
-            AnyPlant::Dynamic(_) => None,
         }
     }
 

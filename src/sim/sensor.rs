@@ -8,6 +8,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use serde::Deserialize;
 
+use crate::error::{Checker, ConfigError};
 use crate::model::clock::{Clock, Ticker};
 use crate::model::geometry::{Pose, wrap_angle};
 
@@ -30,7 +31,7 @@ pub struct SensorConfig {
 }
 
 fn default_rate() -> f64 {
-    120.0
+    crate::model::registry::defaults::SENSOR_RATE_HZ
 }
 
 impl Default for SensorConfig {
@@ -45,6 +46,18 @@ impl Default for SensorConfig {
 }
 
 impl SensorConfig {
+    /// The section's values against the registry's ranges, and its rate
+    /// against the physics clock (a whole number of physics steps between
+    /// frames).
+    pub fn validate(&self, c: &Checker<'_>, clock: Clock) -> Result<(), ConfigError> {
+        Ticker::new(clock, self.rate_hz).map_err(|r| c.err("sensor.rate_hz", r))?;
+        c.param("sensor.latency", self.latency)?;
+        c.param("sensor.noise_xy", self.noise_xy)?;
+        c.param("sensor.noise_psi", self.noise_psi)?;
+        Ok(())
+    }
+
+    /// Whether either standard deviation is above zero.
     pub fn is_noisy(&self) -> bool {
         self.noise_xy > 0.0 || self.noise_psi > 0.0
     }
@@ -104,6 +117,36 @@ impl PoseSensor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_section_validates_its_rate_against_the_clock_and_its_ranges() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        let ok = SensorConfig::default();
+        assert!(ok.validate(&c, clock()).is_ok());
+        let fast = SensorConfig {
+            rate_hz: 2000.0,
+            ..ok.clone()
+        };
+        assert_eq!(
+            fast.validate(&c, clock()).unwrap_err().to_string(),
+            "s.toml: `sensor.rate_hz`: 2000 Hz is above the physics rate of 1000 Hz (physics_dt = 0.001 s)"
+        );
+        let late = SensorConfig {
+            latency: 2.0,
+            ..ok.clone()
+        };
+        let e = late.validate(&c, clock()).unwrap_err();
+        assert_eq!(e.key, "sensor.latency");
+        assert!(e.reason.starts_with("must be ≤ 1 s"), "{e}");
+        let noisy = SensorConfig {
+            noise_psi: -0.1,
+            ..ok
+        };
+        assert_eq!(
+            noisy.validate(&c, clock()).unwrap_err().reason,
+            "must be >= 0, got -0.1"
+        );
+    }
 
     fn clock() -> Clock {
         Clock::from_seconds(0.001).unwrap()

@@ -40,6 +40,7 @@
 use serde::Deserialize;
 
 use super::{ControllerState, LawOutput, PostureError};
+use crate::error::{Checker, ConfigError};
 use crate::model::geometry::Pose;
 use crate::model::reference_path::Path;
 
@@ -65,6 +66,16 @@ impl Gains {
 impl Default for Gains {
     fn default() -> Self {
         Self::DEFAULT
+    }
+}
+
+impl Gains {
+    /// K_x, K_y, K_ψ against the registry's ranges (`controller.kanayama.*`).
+    pub fn validate(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
+        c.param("controller.kanayama.k_x", self.k_x)?;
+        c.param("controller.kanayama.k_y", self.k_y)?;
+        c.param("controller.kanayama.k_psi", self.k_psi)?;
+        Ok(())
     }
 }
 
@@ -120,6 +131,20 @@ pub fn evaluate(
 mod tests {
     use super::*;
     use crate::sim::controller::test_support::{paper_eight, w_dot_by_differences};
+
+    #[test]
+    fn gains_validate_against_the_registry() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        assert!(Gains::DEFAULT.validate(&c).is_ok());
+        let bad = Gains {
+            k_y: 0.0,
+            ..Gains::DEFAULT
+        };
+        assert_eq!(
+            bad.validate(&c).unwrap_err().to_string(),
+            "s.toml: `controller.kanayama.k_y`: must be > 0, got 0"
+        );
+    }
 
     /// The closed-form V̇ against dV/dt by central differences along a short
     /// exact motion of robot and reference.

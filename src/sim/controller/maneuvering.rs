@@ -23,6 +23,7 @@
 use serde::Deserialize;
 
 use super::{ControllerState, LawOutput, PostureError, sinc};
+use crate::error::{Checker, ConfigError};
 use crate::model::geometry::Pose;
 use crate::model::reference_path::Path;
 
@@ -44,6 +45,17 @@ impl Gains {
         k2: 1.55,
         k3: 1.1,
     };
+}
+
+impl Gains {
+    /// γ, k₁, k₂, k₃ against the registry's ranges (`controller.gains.*`).
+    pub fn validate(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
+        c.param("controller.gains.gamma", self.gamma)?;
+        c.param("controller.gains.k1", self.k1)?;
+        c.param("controller.gains.k2", self.k2)?;
+        c.param("controller.gains.k3", self.k3)?;
+        Ok(())
+    }
 }
 
 /// Evaluate the law at `pose` with controller states `st` and desired speed
@@ -137,6 +149,27 @@ pub fn evaluate(
 mod tests {
     use super::*;
     use crate::sim::controller::test_support::{paper_eight, w_dot_by_differences};
+
+    #[test]
+    fn gains_validate_against_the_registry() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        assert!(Gains::PAPER.validate(&c).is_ok());
+        let bad = Gains {
+            k2: -1.0,
+            ..Gains::PAPER
+        };
+        assert_eq!(
+            bad.validate(&c).unwrap_err().to_string(),
+            "s.toml: `controller.gains.k2`: must be > 0, got -1"
+        );
+        let tiny = Gains {
+            gamma: 1e-9,
+            ..Gains::PAPER
+        };
+        let e = tiny.validate(&c).unwrap_err();
+        assert_eq!(e.key, "controller.gains.gamma");
+        assert!(e.reason.contains("≥ 1e-6 1/m²"), "{e}");
+    }
 
     /// ζ̇ and every other derivative the law relies on, checked against finite
     /// differences of the errors along the closed loop: the closed-form Ẇ must

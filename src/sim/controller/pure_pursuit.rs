@@ -47,6 +47,7 @@ use serde::Deserialize;
 
 use super::closest::{self, Frenet};
 use super::{ControllerState, LawOutput};
+use crate::error::{Checker, ConfigError};
 use crate::model::geometry::Pose;
 use crate::model::reference_path::Path;
 
@@ -74,6 +75,30 @@ impl Params {
 impl Default for Params {
     fn default() -> Self {
         Self::DEFAULT
+    }
+}
+
+impl Params {
+    /// The parameters against the registry's ranges
+    /// (`controller.pure_pursuit.*`), and the look-ahead against `path`: a
+    /// goal must exist, so L is shorter than the largest distance between
+    /// two points of the path.
+    pub fn validate(&self, c: &Checker<'_>, path: &dyn Path) -> Result<(), ConfigError> {
+        let key = "controller.pure_pursuit.lookahead";
+        c.param(key, self.lookahead)?;
+        let extent = crate::model::reference_path::extent(path);
+        if self.lookahead >= extent {
+            return Err(c.err(
+                key,
+                format!(
+                    "{} m is larger than the path: no two of its points are farther apart than {extent:.3} m",
+                    self.lookahead
+                ),
+            ));
+        }
+        c.param("controller.pure_pursuit.min_radius", self.min_radius)?;
+        c.param("controller.pure_pursuit.min_speed", self.min_speed)?;
+        Ok(())
     }
 }
 
@@ -206,6 +231,41 @@ pub fn evaluate(
 mod tests {
     use super::*;
     use crate::model::reference_path::PathSpec;
+
+    #[test]
+    fn params_validate_against_the_registry_and_the_path() {
+        let c = crate::error::Checker::new(std::path::Path::new("s.toml"));
+        let small = crate::model::reference_path::PathSpec::Circle {
+            radius: 0.05,
+            center: [0.0, 0.0],
+        }
+        .build()
+        .unwrap();
+        let big = crate::model::reference_path::PathSpec::Circle {
+            radius: 1.0,
+            center: [0.0, 0.0],
+        }
+        .build()
+        .unwrap();
+        assert!(Params::DEFAULT.validate(&c, big.as_ref()).is_ok());
+        // A circle of 5 cm radius is 10 cm across: no goal 16 cm away.
+        assert_eq!(
+            Params::DEFAULT
+                .validate(&c, small.as_ref())
+                .unwrap_err()
+                .to_string(),
+            "s.toml: `controller.pure_pursuit.lookahead`: 0.16 m is larger than the path: \
+             no two of its points are farther apart than 0.100 m"
+        );
+        let slow = Params {
+            min_speed: -0.1,
+            ..Params::DEFAULT
+        };
+        assert_eq!(
+            slow.validate(&c, big.as_ref()).unwrap_err().to_string(),
+            "s.toml: `controller.pure_pursuit.min_speed`: must be >= 0, got -0.1"
+        );
+    }
 
     #[test]
     fn regulation_follows_nav2() {
