@@ -43,3 +43,20 @@ __all__ = [
     "registry_keys",
     "run",
 ]
+
+
+def _register_gym() -> None:
+    """``GarciaTwin/PathFollow-v0`` for ``gymnasium.make`` and ``make_vec``, if gymnasium is here."""
+    try:
+        import gymnasium
+    except ImportError:
+        return
+    if "GarciaTwin/PathFollow-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id="GarciaTwin/PathFollow-v0",
+            entry_point="garcia_twin.gym:PathFollowEnv",
+            vector_entry_point="garcia_twin.gym:VectorPathFollowEnv",
+        )
+
+
+_register_gym()

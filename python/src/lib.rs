@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 
 mod control;
 mod document;
+mod env;
 mod run;
 mod scenario;
 mod stepping;
@@ -30,7 +31,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<run::RunResult>()?;
     m.add_class::<stepping::PySim>()?;
     m.add_class::<stepping::Snapshot>()?;
+    m.add_class::<env::PyVecPathFollow>()?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(env::default_scenario_path, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::registry_keys, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::describe_key, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;

@@ -12,6 +12,7 @@ pub mod controller;
 pub mod experiment;
 pub mod metrics;
 pub mod open_loop;
+pub mod path_follow;
 pub mod plant;
 pub mod scenario;
 pub mod sensor;

@@ -1,0 +1,850 @@
+//! The native vector environment behind `garcia_twin.gym`: N episodes of the
+//! path-following task (`garcia_twin::sim::path_follow`) stepped in Rust on a
+//! rayon pool with the GIL released, actions read from and results written
+//! into numpy arrays, with Gymnasium's NEXT_STEP autoreset and per-episode
+//! randomisation of registry keys.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use garcia_twin::model::geometry::Pose;
+use garcia_twin::model::registry;
+use garcia_twin::sim::controller::{ControlOutput, ControllerState, Law, LawOutput};
+use garcia_twin::sim::path_follow::{ActionMode, PathFollow, StepSignals, TaskConfig, Weights};
+use garcia_twin::sim::scenario::Scenario;
+use garcia_twin::sim::trace::{Event, EventKind, Sample};
+use garcia_twin::sim::{Model, Observer, SimError, Trace};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadwriteArray2};
+use pyo3::exceptions::{PyIndexError, PyKeyError, PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use rayon::prelude::*;
+
+use crate::document::Document;
+use crate::scenario::{PyScenario, unknown_key_message};
+use crate::stepping::{Episode, stepping_rate};
+
+/// One randomised key: drawn uniformly from [lo, hi] every episode.
+#[derive(Debug, Clone)]
+struct Draw {
+    key: String,
+    lo: f64,
+    hi: f64,
+    /// A whole-number key: the draw is rounded.
+    integer: bool,
+}
+
+impl Draw {
+    fn draw(&self, rng: &mut ChaCha8Rng) -> f64 {
+        // 53 random bits: u uniform on [0, 1).
+        let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+        let x = self.lo + (self.hi - self.lo) * u;
+        if self.integer { x.round() } else { x }
+    }
+}
+
+/// The scenario of an episode: `doc` with each drawn value set at its key,
+/// compiled. The one place the environment edits a scenario document.
+fn compile_drawn(doc: &Document, draws: &[Draw], values: &[f64]) -> Result<Scenario, String> {
+    let mut doc = doc.clone();
+    for (d, &x) in draws.iter().zip(values) {
+        let v = if d.integer {
+            toml::Value::Integer(x as i64)
+        } else {
+            toml::Value::Float(x)
+        };
+        doc.set(&d.key, v).map_err(|e| e.to_string())?;
+    }
+    doc.compile().map_err(|e| e.to_string())
+}
+
+/// The keyed random stream of episode `episode` of sub-environment `index`
+/// under `seed`: ChaCha8 keyed by the three numbers, so any episode's draws
+/// follow from them alone (not from how many came before, nor from the
+/// threads).
+fn episode_rng(seed: u64, index: u64, episode: u64) -> ChaCha8Rng {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..16].copy_from_slice(&index.to_le_bytes());
+    key[16..24].copy_from_slice(&episode.to_le_bytes());
+    key[24..].copy_from_slice(b"gt-gym\0\0");
+    ChaCha8Rng::from_seed(key)
+}
+
+/// Why a sub-environment could not go on.
+enum EnvError {
+    /// A drawn scenario that does not compile (file, key, reason).
+    Config(String),
+    /// The run stopped (a non-finite pose).
+    Sim(Arc<Scenario>, SimError),
+}
+
+/// What every sub-environment shares: the task, the base scenario and the
+/// randomisation.
+struct Shared {
+    base: Arc<Scenario>,
+    doc: Document,
+    draws: Vec<Draw>,
+    model: Model,
+    rate_hz: f64,
+    config: TaskConfig,
+    seed: u64,
+    keep_trace: bool,
+    teacher: bool,
+}
+
+/// Rows into the episode's trace (when kept) and the step's collisions.
+struct StepSink<'a> {
+    trace: Option<&'a mut Trace>,
+    collided: bool,
+}
+
+impl Observer for StepSink<'_> {
+    fn sample(&mut self, s: &Sample) {
+        if let Some(t) = self.trace.as_deref_mut() {
+            t.sample(s);
+        }
+    }
+    fn event(&mut self, e: &Event) {
+        self.collided |= e.kind == EventKind::Collision;
+        if let Some(t) = self.trace.as_deref_mut() {
+            t.event(e);
+        }
+    }
+}
+
+/// The scenario's own law run alongside the episode, for its commands
+/// (`law_actions()`): its state integrated over each hold as `LawRunner`
+/// does (forward Euler per physics step), whatever the agent sends.
+#[derive(Clone, Copy)]
+struct Teacher {
+    law: Law,
+    state: ControllerState,
+    held: Option<LawOutput>,
+}
+
+/// One sub-environment.
+struct Sub {
+    index: u64,
+    sc: Arc<Scenario>,
+    ep: Episode,
+    task: PathFollow,
+    /// The wheel speeds of the held command (the kinematic plant's wheels).
+    wheels_cmd: [f64; 2],
+    /// The number of the episode running, and of the next one.
+    episode: u64,
+    next_episode: u64,
+    drawn: Vec<f64>,
+    /// Terminated or truncated at the last step: the next step resets.
+    done: bool,
+    teacher: Option<Teacher>,
+    law_action: [f64; 2],
+    // The last step's results.
+    reward: f64,
+    terminated: bool,
+    truncated: bool,
+    code: i8,
+    clipped: bool,
+    cross_track: f64,
+    progress: f64,
+}
+
+impl Sub {
+    fn new(sh: &Shared, index: u64, obs: &mut [f64]) -> Result<Self, EnvError> {
+        let sc = sh.base.clone();
+        let ep = Episode::start(&sc, sh.model, sh.rate_hz, 0, false)
+            .map_err(|e| EnvError::Sim(sc.clone(), e))?;
+        let mut s = Self {
+            index,
+            task: PathFollow::new(&sc, sh.config.clone(), 1.0 / sh.rate_hz),
+            sc,
+            ep,
+            wheels_cmd: [0.0; 2],
+            episode: 0,
+            next_episode: 0,
+            drawn: Vec::new(),
+            done: false,
+            teacher: None,
+            law_action: [0.0; 2],
+            reward: 0.0,
+            terminated: false,
+            truncated: false,
+            code: 0,
+            clipped: false,
+            cross_track: 0.0,
+            progress: 0.0,
+        };
+        s.reset(sh, obs)?;
+        Ok(s)
+    }
+
+    /// Start the next episode: draw, compile, place the robot, observe.
+    fn reset(&mut self, sh: &Shared, obs: &mut [f64]) -> Result<(), EnvError> {
+        let mut rng = episode_rng(sh.seed, self.index, self.next_episode);
+        let sensor_seed = rng.next_u64();
+        self.drawn = sh.draws.iter().map(|d| d.draw(&mut rng)).collect();
+        self.sc = if sh.draws.is_empty() {
+            sh.base.clone()
+        } else {
+            Arc::new(compile_drawn(&sh.doc, &sh.draws, &self.drawn).map_err(EnvError::Config)?)
+        };
+        let sc = self.sc.clone();
+        self.ep = Episode::start(&sc, sh.model, sh.rate_hz, sensor_seed, sh.keep_trace)
+            .map_err(|e| EnvError::Sim(sc.clone(), e))?;
+        self.task = PathFollow::new(&sc, sh.config.clone(), 1.0 / sh.rate_hz);
+        self.wheels_cmd = [0.0; 2];
+        self.teacher = sh.teacher.then(|| {
+            let law = sc.law();
+            Teacher {
+                law,
+                state: law.initial_state(sc.path.as_ref(), sc.initial_pose, sc.initial_state),
+                held: None,
+            }
+        });
+        self.episode = self.next_episode;
+        self.next_episode += 1;
+        self.done = false;
+        (self.reward, self.terminated, self.truncated, self.code) = (0.0, false, false, 0);
+        (self.clipped, self.progress) = (false, 0.0);
+        self.at_update(obs);
+        self.cross_track = garcia_twin::sim::path_follow::path_frame_errors(
+            sc.path.as_ref(),
+            self.task.theta_true(),
+            self.ep.plant.as_plant().pose(),
+        )[1];
+        Ok(())
+    }
+
+    /// At an update: the observation, and the law's command if it runs.
+    fn at_update(&mut self, obs: &mut [f64]) {
+        let sc = &*self.sc;
+        let plant = self.ep.plant.as_plant();
+        let wheels = plant.wheels().map_or(self.wheels_cmd, |w| w.speed);
+        let measured = self.ep.state.measured();
+        self.task.observe(sc, measured, wheels, obs);
+        if let Some(tc) = &mut self.teacher {
+            let t = self.ep.state.t();
+            let (v_d, v_d_dot) = sc.speed.at(t);
+            let out = tc
+                .law
+                .evaluate(sc.path.as_ref(), tc.state, measured, v_d, v_d_dot);
+            tc.state.theta = out.theta;
+            tc.held = Some(out);
+            self.law_action =
+                self.task
+                    .limits()
+                    .normalise(self.task.config().action, sc, out.v, out.omega);
+        }
+    }
+
+    /// One step with the normalised action `a` (checked finite), NEXT_STEP
+    /// autoreset: after a done step this one resets and ignores `a`.
+    fn step(&mut self, sh: &Shared, a: [f64; 2], obs: &mut [f64]) -> Result<(), EnvError> {
+        if self.done {
+            return self.reset(sh, obs);
+        }
+        let sc = self.sc.clone();
+        let err = |e| EnvError::Sim(sc.clone(), e);
+        let (command, clipped) = self
+            .task
+            .limits()
+            .command(sh.config.action, a)
+            .expect("actions are checked finite before the step");
+        let Episode {
+            plant,
+            state,
+            shaper,
+            trace,
+            ..
+        } = &mut self.ep;
+        let (t, measured) = state.update_point().map_err(err)?;
+        let v_d = sc.speed.at(t).0;
+        let u = shaper
+            .shape(
+                &sc,
+                t,
+                measured,
+                ControlOutput {
+                    command,
+                    signals: None,
+                    warning: None,
+                },
+            )
+            .map_err(err)?;
+        self.wheels_cmd = u.command.wheel_speeds;
+        let mut sink = StepSink {
+            trace: sh.keep_trace.then_some(trace),
+            collided: false,
+        };
+        state.apply(plant.as_plant_mut(), &u, &mut sink);
+        let teacher = &mut self.teacher;
+        let mut hold = |dt: f64| {
+            if let Some(Teacher {
+                state,
+                held: Some(out),
+                ..
+            }) = teacher
+            {
+                state.theta += out.theta_dot * dt;
+                state.omega_s += out.omega_s_dot * dt;
+            }
+        };
+        let running = state
+            .advance(plant.as_plant_mut(), &mut hold, None, &mut sink)
+            .map_err(err)?;
+        let p = plant.as_plant();
+        let outcome = self.task.judge(
+            &sc,
+            &StepSignals {
+                truth: p.pose(),
+                collided: sink.collided,
+                loads: p
+                    .wheels()
+                    .map(|w| [w.normal_load[0], w.normal_load[1], w.caster_load]),
+                v_d,
+            },
+        );
+        self.reward = outcome.reward;
+        self.progress = outcome.progress;
+        self.cross_track = outcome.cross_track;
+        self.terminated = outcome.terminated.is_some();
+        self.code = outcome.terminated.map_or(0, |t| t.code());
+        self.truncated = !running || self.ep.state.finished();
+        self.clipped = clipped;
+        self.done = self.terminated || self.truncated;
+        self.at_update(obs);
+        Ok(())
+    }
+}
+
+/// N path-following episodes stepped together in Rust (the engine of
+/// `garcia_twin.gym.VectorPathFollowEnv`; use that class).
+#[pyclass(name = "VecPathFollow", module = "garcia_twin._native")]
+pub struct PyVecPathFollow {
+    sh: Shared,
+    subs: Vec<Sub>,
+    pool: rayon::ThreadPool,
+    obs_len: usize,
+}
+
+fn to_py_err(py: Python<'_>, e: EnvError) -> PyErr {
+    match e {
+        EnvError::Config(m) => PyValueError::new_err(m),
+        EnvError::Sim(sc, e) => crate::run::simulation_error(py, &sc, &e, None),
+    }
+}
+
+/// The first error of a parallel pass, by sub-environment index.
+fn first_error(py: Python<'_>, results: Vec<Result<(), EnvError>>) -> PyResult<()> {
+    match results.into_iter().find_map(|r| r.err()) {
+        Some(e) => Err(to_py_err(py, e)),
+        None => Ok(()),
+    }
+}
+
+/// `(lo, hi)` of a randomised key.
+fn parse_range(key: &str, v: &Bound<'_, PyAny>) -> PyResult<(f64, f64)> {
+    let (lo, hi): (f64, f64) = v.extract().map_err(|_| {
+        PyValueError::new_err(format!(
+            "randomize[{key:?}]: must be a pair (low, high) of numbers"
+        ))
+    })?;
+    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+        return Err(PyValueError::new_err(format!(
+            "randomize[{key:?}]: must be finite with low ≤ high, got ({}, {})",
+            garcia_twin::error::fmt_value(lo),
+            garcia_twin::error::fmt_value(hi)
+        )));
+    }
+    Ok((lo, hi))
+}
+
+impl PyVecPathFollow {
+    fn check_obs(&self, obs: &mut PyReadwriteArray2<'_, f64>) -> PyResult<()> {
+        let shape = obs.as_array().shape().to_vec();
+        if shape != [self.subs.len(), self.obs_len] {
+            return Err(PyValueError::new_err(format!(
+                "the observation buffer has shape {shape:?}, not ({}, {})",
+                self.subs.len(),
+                self.obs_len
+            )));
+        }
+        Ok(())
+    }
+
+    fn column<'py, T: numpy::Element + Copy>(
+        &self,
+        py: Python<'py>,
+        f: impl Fn(&Sub) -> T,
+    ) -> Bound<'py, PyArray1<T>> {
+        PyArray1::from_vec(py, self.subs.iter().map(f).collect())
+    }
+
+    fn sub(&self, index: usize) -> PyResult<&Sub> {
+        self.subs.get(index).ok_or_else(|| {
+            PyIndexError::new_err(format!(
+                "sub-environment {index} does not exist (there are {})",
+                self.subs.len()
+            ))
+        })
+    }
+}
+
+#[pymethods]
+impl PyVecPathFollow {
+    #[new]
+    #[pyo3(signature = (scenario, num_envs, model="dynamic", action="twist", lookahead=None, off_path_limit=0.5, weights=None, randomize=None, num_threads=None, seed=None, keep_trace=false, teacher=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        scenario: &PyScenario,
+        num_envs: usize,
+        model: &str,
+        action: &str,
+        lookahead: Option<Vec<f64>>,
+        off_path_limit: f64,
+        weights: Option<&Bound<'_, PyDict>>,
+        randomize: Option<&Bound<'_, PyDict>>,
+        num_threads: Option<usize>,
+        seed: Option<u64>,
+        keep_trace: bool,
+        teacher: bool,
+    ) -> PyResult<Self> {
+        if num_envs == 0 || num_envs > 1 << 20 {
+            return Err(PyValueError::new_err(format!(
+                "`num_envs`: must be a whole number between 1 and 1048576, got {num_envs}"
+            )));
+        }
+        let model = crate::parse_model(model)?;
+        let action = ActionMode::parse(action)
+            .map_err(|why| PyValueError::new_err(format!("`action`: {why}")))?;
+        let mut w = Weights::default();
+        if let Some(d) = weights {
+            for (k, v) in d.iter() {
+                let k: String = k.extract()?;
+                let x: f64 = v.extract().map_err(|_| {
+                    PyValueError::new_err(format!("`weights.{k}`: must be a number"))
+                })?;
+                match k.as_str() {
+                    "cross_track" => w.cross_track = x,
+                    "heading" => w.heading = x,
+                    "speed" => w.speed = x,
+                    _ => {
+                        return Err(PyKeyError::new_err(format!(
+                            "`weights`: unknown weight {k:?}; the weights are \"cross_track\", \"heading\" and \"speed\""
+                        )));
+                    }
+                }
+            }
+        }
+        let config = TaskConfig {
+            action,
+            lookahead: lookahead.unwrap_or_else(|| TaskConfig::default().lookahead),
+            off_path_limit,
+            weights: w,
+        };
+        config
+            .check()
+            .map_err(|(field, why)| PyValueError::new_err(format!("`{field}`: {why}")))?;
+        let base = scenario.model();
+        let rate_hz = stepping_rate(&base)?;
+        let mut draws = Vec::new();
+        if let Some(r) = randomize {
+            for (k, v) in r.iter() {
+                let key: String = k.extract()?;
+                scenario.doc.check_key(&key).map_err(PyKeyError::new_err)?;
+                let Some(param) = registry::find(&key) else {
+                    return Err(PyValueError::new_err(format!(
+                        "randomize[{key:?}]: not a number, so it cannot be drawn from a range"
+                    )));
+                };
+                let (lo, hi) = parse_range(&key, &v)?;
+                draws.push(Draw {
+                    key,
+                    lo,
+                    hi,
+                    integer: param.integer,
+                });
+            }
+        }
+        // Drawn in the order of their keys, whatever the dict's order.
+        draws.sort_by(|a, b| a.key.cmp(&b.key));
+        if draws.windows(2).any(|w| w[0].key == w[1].key) {
+            return Err(PyValueError::new_err("randomize: a key is given twice"));
+        }
+        // Both ends of every range compile (else the error names the key now,
+        // not in the middle of training).
+        for end in [0, 1] {
+            let values: Vec<f64> = draws
+                .iter()
+                .map(|d| if end == 0 { d.lo } else { d.hi })
+                .collect();
+            compile_drawn(&scenario.doc, &draws, &values).map_err(|e| {
+                PyValueError::new_err(format!(
+                    "randomize: the {} end of the ranges gives a bad scenario: {e}",
+                    if end == 0 { "low" } else { "high" }
+                ))
+            })?;
+        }
+        let threads = num_threads.unwrap_or_else(|| rayon::current_num_threads().max(1));
+        if threads == 0 || threads > 1024 {
+            return Err(PyValueError::new_err(format!(
+                "`num_threads`: must be a whole number between 1 and 1024, got {threads}"
+            )));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| PyOSError::new_err(format!("cannot start {threads} threads: {e}")))?;
+        let sh = Shared {
+            seed: seed.unwrap_or(base.seed),
+            base,
+            doc: scenario.doc.clone(),
+            draws,
+            model,
+            rate_hz,
+            config,
+            keep_trace,
+            teacher,
+        };
+        let obs_len = sh.config.obs_len();
+        let subs = py.detach(|| {
+            pool.install(|| {
+                (0..num_envs as u64)
+                    .into_par_iter()
+                    .map(|i| {
+                        let mut o = vec![0.0; obs_len];
+                        let mut s = Sub::new(&sh, i, &mut o)?;
+                        // Construction is not an episode: reset() starts episode 0.
+                        s.next_episode = 0;
+                        Ok(s)
+                    })
+                    .collect::<Result<Vec<_>, EnvError>>()
+            })
+        });
+        let subs = subs.map_err(|e| to_py_err(py, e))?;
+        Ok(Self {
+            sh,
+            subs,
+            pool,
+            obs_len,
+        })
+    }
+
+    /// Reset every sub-environment into `obs` (shape (num_envs, obs_len)).
+    /// With `seed`, the episodes are numbered from 0 again under that seed;
+    /// without, the next episode of each goes on.
+    #[pyo3(signature = (obs, seed=None))]
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        mut obs: PyReadwriteArray2<'_, f64>,
+        seed: Option<u64>,
+    ) -> PyResult<()> {
+        self.check_obs(&mut obs)?;
+        if let Some(s) = seed {
+            self.sh.seed = s;
+            for sub in &mut self.subs {
+                sub.next_episode = 0;
+            }
+        }
+        let out = obs
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let (sh, subs, pool, k) = (&self.sh, &mut self.subs, &self.pool, self.obs_len);
+        let results = py.detach(|| {
+            pool.install(|| {
+                subs.par_iter_mut()
+                    .zip(out.par_chunks_mut(k))
+                    .map(|(s, o)| s.reset(sh, o))
+                    .collect::<Vec<_>>()
+            })
+        });
+        first_error(py, results)
+    }
+
+    /// Step every sub-environment with its row of `actions` (shape
+    /// (num_envs, 2), each in [−1, 1]; outside it is clipped, NaN is a
+    /// ValueError), writing the observations into `obs`; rewards,
+    /// terminations and truncations are then in `rewards()`, `terminated()`,
+    /// `truncated()`. NEXT_STEP autoreset: a sub-environment done at the
+    /// last step is reset by this one, its action ignored.
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: PyReadonlyArray2<'_, f64>,
+        mut obs: PyReadwriteArray2<'_, f64>,
+    ) -> PyResult<()> {
+        self.check_obs(&mut obs)?;
+        let n = self.subs.len();
+        let shape = actions.as_array().shape().to_vec();
+        if shape != [n, 2] {
+            return Err(PyValueError::new_err(format!(
+                "actions have shape {shape:?}, not ({n}, 2)"
+            )));
+        }
+        let a = actions.as_array();
+        let acts: Vec<[f64; 2]> = (0..n).map(|i| [a[[i, 0]], a[[i, 1]]]).collect();
+        if let Some((i, x)) = acts
+            .iter()
+            .enumerate()
+            .find(|(i, x)| !self.subs[*i].done && x.iter().any(|c| !c.is_finite()))
+        {
+            return Err(PyValueError::new_err(format!(
+                "the action of sub-environment {i} is ({}, {}): actions must be finite numbers in [−1, 1]",
+                x[0], x[1]
+            )));
+        }
+        let out = obs
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let (sh, subs, pool, k) = (&self.sh, &mut self.subs, &self.pool, self.obs_len);
+        let results = py.detach(|| {
+            pool.install(|| {
+                subs.par_iter_mut()
+                    .zip(out.par_chunks_mut(k))
+                    .zip(acts.par_iter())
+                    .map(|((s, o), a)| s.step(sh, *a, o))
+                    .collect::<Vec<_>>()
+            })
+        });
+        first_error(py, results)
+    }
+
+    /// The last step's rewards [m].
+    fn rewards<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.column(py, |s| s.reward)
+    }
+
+    /// The last step's terminations.
+    fn terminated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.column(py, |s| s.terminated)
+    }
+
+    /// The last step's truncations (the scenario's duration reached).
+    fn truncated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.column(py, |s| s.truncated)
+    }
+
+    /// Why each episode terminated at the last step: 0 not, 1 off the path,
+    /// 2 a collision, 3 a tipped contact.
+    fn termination<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i8>> {
+        self.column(py, |s| s.code)
+    }
+
+    /// Whether the last step clipped each action into [−1, 1].
+    fn clipped<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.column(py, |s| s.clipped)
+    }
+
+    /// The true cross-track error at the last step's end [m].
+    fn cross_track<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.column(py, |s| s.cross_track)
+    }
+
+    /// The last step's progress along the path Δs [m].
+    fn progress<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.column(py, |s| s.progress)
+    }
+
+    /// The number of each sub-environment's running episode (0 after a
+    /// seeded reset).
+    fn episodes<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        self.column(py, |s| s.episode)
+    }
+
+    /// Simulated time of each episode [s].
+    fn times<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.column(py, |s| s.ep.state.t())
+    }
+
+    /// The randomised keys, in the order of `drawn()`'s columns.
+    fn keys(&self) -> Vec<String> {
+        self.sh.draws.iter().map(|d| d.key.clone()).collect()
+    }
+
+    /// The values drawn for the running episodes, shape (num_envs, len(keys())).
+    fn drawn<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let k = self.sh.draws.len();
+        let flat: Vec<f64> = self.subs.iter().flat_map(|s| s.drawn.clone()).collect();
+        Ok(PyArray1::from_vec(py, flat)
+            .reshape([self.subs.len(), k])?
+            .into_any())
+    }
+
+    /// The normalised action the scenario's own law commands at this update
+    /// (shape (num_envs, 2); needs `teacher=True`; not clipped).
+    fn law_actions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        if !self.sh.teacher {
+            return Err(PyValueError::new_err(
+                "law_actions() needs the environment built with teacher=True",
+            ));
+        }
+        let flat: Vec<f64> = self.subs.iter().flat_map(|s| s.law_action).collect();
+        Ok(PyArray1::from_vec(py, flat)
+            .reshape([self.subs.len(), 2])?
+            .into_any())
+    }
+
+    /// True poses (x, y, ψ), shape (num_envs, 3).
+    fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = self
+            .subs
+            .iter()
+            .flat_map(|s| {
+                let p: Pose = s.ep.plant.as_plant().pose();
+                [p.x, p.y, p.psi]
+            })
+            .collect();
+        Ok(PyArray1::from_vec(py, flat)
+            .reshape([self.subs.len(), 3])?
+            .into_any())
+    }
+
+    /// Lateral slip speed at each wheel at this update [m/s], shape
+    /// (num_envs, 2) (zeros on the kinematic plant).
+    fn lateral_slip<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = self
+            .subs
+            .iter()
+            .flat_map(|s| {
+                s.ep.plant
+                    .as_plant()
+                    .wheels()
+                    .map_or([0.0; 2], |w| w.slip_lateral)
+            })
+            .collect();
+        Ok(PyArray1::from_vec(py, flat)
+            .reshape([self.subs.len(), 2])?
+            .into_any())
+    }
+
+    /// Length of an observation.
+    #[getter]
+    fn obs_len(&self) -> usize {
+        self.obs_len
+    }
+
+    /// Number of sub-environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.subs.len()
+    }
+
+    /// Threads of the pool.
+    #[getter]
+    fn num_threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// The control period T [s] (one step).
+    #[getter]
+    fn period(&self) -> f64 {
+        1.0 / self.sh.rate_hz
+    }
+
+    /// The scenario's duration [s] (the truncation).
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.sh.base.duration
+    }
+
+    /// The seed of the episodes' draws.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.sh.seed
+    }
+
+    /// (v_max [m/s], ω_max [rad/s], w_max [rad/s]), the action scales.
+    #[getter]
+    fn limits(&self) -> (f64, f64, f64) {
+        let l = self.subs[0].task.limits();
+        (l.v_max, l.omega_max, l.wheel_max)
+    }
+
+    /// `n + 1` points (x, y) of the path over its span, for drawing.
+    fn path_points(&self, n: usize) -> Vec<(f64, f64)> {
+        let path = self.sh.base.path.as_ref();
+        let (lo, hi) = garcia_twin::model::reference_path::span(path);
+        garcia_twin::model::reference_path::sample(path, lo, hi, n.clamp(1, 100_000))
+            .into_iter()
+            .map(|(_, p)| (p.x, p.y))
+            .collect()
+    }
+
+    /// The arena's obstacles as polygons (lists of (x, y)), for drawing.
+    fn obstacles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let l = PyList::empty(py);
+        for o in &self.sh.base.env.arena.obstacles {
+            let pts: Vec<(f64, f64)> = o.outline(48).iter().map(|p| (p[0], p[1])).collect();
+            l.append(pts)?;
+        }
+        Ok(l)
+    }
+
+    /// The robot's footprint (length, width [m]) and axle-to-nose distance [m].
+    fn footprint(&self) -> (f64, f64, f64) {
+        let g = &self.sh.base.robot.geometry;
+        (g.length, g.width, g.axle_to_nose)
+    }
+
+    /// Write the running episode of sub-environment `index` (its rows so
+    /// far; needs `keep_trace=True`) to an `.rrd` file with the command
+    /// line's blueprint.
+    fn record(&self, py: Python<'_>, index: usize, path: PathBuf) -> PyResult<()> {
+        if !self.sh.keep_trace {
+            return Err(PyValueError::new_err(
+                "record() needs the environment built with keep_trace=True",
+            ));
+        }
+        let sub = self.sub(index)?;
+        let meta = garcia_twin::io::rrd::scenario_meta(&sub.sc, self.sh.model);
+        let trace = &sub.ep.trace;
+        py.detach(|| write_rrd(&meta, trace, &path))
+            .map_err(|e| PyOSError::new_err(format!("cannot record to {}: {e}", path.display())))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "VecPathFollow({:?}, num_envs={}, model={:?}, threads={})",
+            self.sh.base.name,
+            self.subs.len(),
+            self.sh.model.name(),
+            self.pool.current_num_threads()
+        )
+    }
+}
+
+/// A trace's rows and events, in time order as a run feeds them, to an
+/// `.rrd` file.
+fn write_rrd(
+    meta: &garcia_twin::io::rrd::RecordMeta,
+    trace: &Trace,
+    path: &std::path::Path,
+) -> Result<(), String> {
+    let mut rec = garcia_twin::io::rrd::Recorder::create(
+        meta,
+        &[garcia_twin::io::rrd::Sink::File(path.to_path_buf())],
+    )
+    .map_err(|e| format!("{e:#}"))?;
+    let mut events = trace.events.iter().peekable();
+    for s in &trace.samples {
+        while let Some(e) = events.next_if(|e| e.t_ns <= s.t_ns) {
+            rec.event(e);
+        }
+        rec.sample(s);
+    }
+    for e in events {
+        rec.event(e);
+    }
+    rec.finish().map_err(|e| format!("{e:#}"))
+}
+
+/// The paper scenario of the source tree the package was built from
+/// (`scenarios/paper_table1.toml`).
+#[pyfunction]
+pub fn default_scenario_path() -> PathBuf {
+    garcia_twin::sim::scenario::default_scenario_path()
+}

@@ -1,0 +1,194 @@
+"""The Gymnasium environments: checker, determinism over threads, NEXT_STEP autoreset,
+randomisation that reaches the physics, clipping and bad input."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+import garcia_twin  # noqa: E402  (registers GarciaTwin/PathFollow-v0)
+from garcia_twin.gym import PathFollowEnv, VectorPathFollowEnv, default_scenario  # noqa: E402
+
+
+def paper(**values):
+    sc = garcia_twin.Scenario.load(default_scenario())
+    if values:
+        sc.update(values)
+    return sc
+
+
+def test_check_env_passes_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+
+    for mode in (None, "rgb_array"):
+        env = PathFollowEnv(paper(duration=2.0), render_mode=mode)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_env(env, skip_render_check=mode is None)
+        assert [str(w.message) for w in caught] == []
+
+
+def test_rgb_array_draws_the_robot_where_it_is():
+    env = PathFollowEnv(paper(duration=2.0), render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (400, 400, 3) and img.dtype == np.uint8
+    robot = np.all(img == (230, 120, 30), axis=2)
+    path = np.all(img == (40, 70, 200), axis=2)
+    assert robot.sum() > 20 and path.sum() > 500
+    for _ in range(120):
+        env.step(np.array([1.0, 0.0]))
+    moved = np.all(env.render() == (230, 120, 30), axis=2)
+    assert (moved & ~robot).sum() > 20
+
+
+def test_registered_and_made_by_gymnasium():
+    env = gymnasium.make("GarciaTwin/PathFollow-v0", scenario=paper(duration=1.0))
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (10,) and info["episode"] == 0
+    venv = gymnasium.make_vec("GarciaTwin/PathFollow-v0", num_envs=3,
+                              vectorization_mode="vector_entry_point",
+                              scenario=paper(duration=1.0))
+    obs, _ = venv.reset(seed=3)
+    assert obs.shape == (3, 10)
+    assert venv.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
+
+
+def rollout(threads, steps=150):
+    env = VectorPathFollowEnv(4, paper(duration=0.5), num_threads=threads, seed=11,
+                              randomize={"physics.friction": (0.3, 0.9),
+                                         "sensor.latency": (0.0, 0.04)})
+    assert env.native.num_threads == threads
+    rng = np.random.default_rng(5)
+    obs, info = env.reset(seed=11)
+    out = [obs]
+    rewards = []
+    drawn = [info["randomized"]["physics.friction"]]
+    for _ in range(steps):
+        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, (4, 2)) * [0.6, 0.3] + [0.3, 0])
+        out.append(obs)
+        rewards.append(r)
+        drawn.append(info["randomized"]["physics.friction"])
+    return np.array(out), np.array(rewards), np.array(drawn)
+
+
+def test_same_seed_same_results_on_one_and_two_threads():
+    o1, r1, d1 = rollout(1)
+    o2, r2, d2 = rollout(2)
+    assert np.array_equal(o1, o2) and np.array_equal(r1, r2) and np.array_equal(d1, d2)
+    # 0.5 s episodes at 120 Hz: several autoresets in 150 steps, each a fresh draw.
+    assert len(np.unique(d1)) > 4
+    assert np.all((d1 >= 0.3) & (d1 <= 0.9))
+
+
+def test_autoreset_follows_next_step():
+    # 1 m off the figure eight's start: past the 0.5 m limit, terminated at once.
+    env = VectorPathFollowEnv(2, paper(**{"initial.x": 1.6}), seed=0)
+    first, info = env.reset(seed=0)
+    assert list(info["episode"]) == [0, 0]
+    obs, r, term, trunc, info = env.step(np.zeros((2, 2)))
+    assert term.all() and not trunc.any()
+    assert list(info["termination"]) == [1, 1]
+    # The next step resets and ignores the action: the first observation of
+    # episode 1, reward 0, neither terminated nor truncated.
+    obs, r, term, trunc, info = env.step(np.full((2, 2), 0.7))
+    assert np.array_equal(obs, first)
+    assert np.all(r == 0.0) and not term.any() and not trunc.any()
+    assert list(info["episode"]) == [1, 1]
+    obs, r, term, trunc, info = env.step(np.zeros((2, 2)))
+    assert term.all()
+
+
+def test_truncation_at_the_duration_then_reset():
+    env = VectorPathFollowEnv(1, paper(duration=0.1), model="kinematic", teacher=True)
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        obs, r, term, trunc, info = env.step(env.law_actions())
+        steps += 1
+        if trunc[0]:
+            break
+        assert steps < 100
+    assert not term[0] and steps == 12 and abs(info["t"][0] - 0.1) < 1e-9
+    obs, r, term, trunc, info = env.step(np.zeros((1, 2)))
+    assert r[0] == 0.0 and info["t"][0] == 0.0 and info["episode"][0] == 1
+
+
+def test_law_commands_through_the_env_reproduce_run():
+    sc = paper(duration=3.0)
+    res = garcia_twin.run(sc, model="kinematic")
+    env = VectorPathFollowEnv(1, sc, model="kinematic", teacher=True)
+    env.reset(seed=0)
+    xs = []
+    for _ in range(len(res.trace["t"]) - 1):
+        env.step(env.law_actions())
+        xs.append(env.native.poses()[0])
+    xs = np.array(xs)
+    assert np.max(np.abs(xs[:, 0] - res.trace["x"][1:])) < 1e-9
+    assert np.max(np.abs(xs[:, 1] - res.trace["y"][1:])) < 1e-9
+
+
+def test_randomised_friction_is_in_info_and_in_the_physics():
+    # A hard turn at full speed: on μ = 0.05 the wheels slide, on 0.9 they grip.
+    runs = {}
+    for mu in (0.05, 0.9):
+        env = VectorPathFollowEnv(1, paper(duration=2.0), seed=1,
+                                  randomize={"physics.friction": (mu, mu)})
+        _, info = env.reset(seed=1)
+        assert info["randomized"]["physics.friction"][0] == mu
+        slip, poses = [], []
+        for _ in range(60):
+            _, _, term, _, info = env.step(np.array([[1.0, 0.6]]))
+            slip.append(np.abs(env.native.lateral_slip()[0]).max())
+            poses.append(env.native.poses()[0])
+            if term[0]:
+                break
+        runs[mu] = (max(slip), np.array(poses))
+    assert runs[0.05][0] > 2 * runs[0.9][0]
+    n = min(len(runs[0.05][1]), len(runs[0.9][1]))
+    assert np.abs(runs[0.05][1][:n, :2] - runs[0.9][1][:n, :2]).max() > 0.01
+
+
+def test_an_action_outside_the_space_is_clipped():
+    env = VectorPathFollowEnv(2, paper(duration=1.0), seed=0)
+    env.reset(seed=0)
+    for _ in range(10):
+        obs, r, _, _, info = env.step(np.array([[5.0, -3.0], [1.0, -1.0]]))
+        assert list(info["clipped"]) == [True, False]
+        assert np.array_equal(obs[0], obs[1]) and r[0] == r[1]
+
+
+def test_nan_action_raises_value_error():
+    env = VectorPathFollowEnv(2, paper(duration=1.0))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([[0.1, 0.0], [np.nan, 0.0]]))
+    single = PathFollowEnv(paper(duration=1.0))
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        single.step(np.array([np.inf, 0.0]))
+
+
+def test_bad_randomize_key_names_the_nearest():
+    with pytest.raises(KeyError, match="physics.friction"):
+        VectorPathFollowEnv(1, paper(), randomize={"physics.frction": (0.3, 0.9)})
+    with pytest.raises(ValueError, match="low ≤ high"):
+        VectorPathFollowEnv(1, paper(), randomize={"physics.friction": (0.9, 0.3)})
+    with pytest.raises(ValueError, match="sensor.latency"):
+        VectorPathFollowEnv(1, paper(), randomize={"sensor.latency": (0.0, 5.0)})
+
+
+def test_rerun_mode_writes_each_episode(tmp_path):
+    env = PathFollowEnv(paper(duration=0.2), render_mode="rerun", rrd_dir=str(tmp_path))
+    for seed in (0, None):
+        env.reset(seed=seed)
+        done = False
+        while not done:
+            _, _, term, trunc, _ = env.step(np.array([0.25, 0.0]))
+            done = term or trunc
+    env.close()
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert files == ["episode_0000.rrd", "episode_0001.rrd"]
+    assert all((tmp_path / f).stat().st_size > 1000 for f in files)
