@@ -246,7 +246,7 @@ impl Sub {
             return self.reset(sh, obs);
         }
         let sc = self.sc.clone();
-        let err = |e| EnvError::Sim(sc.clone(), e);
+        let err = |e: SimError| EnvError::Sim(sc.clone(), e);
         let (command, clipped) = self
             .task
             .limits()

@@ -467,9 +467,18 @@ name = "line"
 duration = 2.0
 [path]
 kind = "line"
+[initial]
+x = 0.0
+y = 0.0
+psi = 0.0
 [controller]
 rate_hz = 100.0
 speed = 0.25
+[controller.gains]
+gamma = 50.0
+k1 = 1.22
+k2 = 1.55
+k3 = 1.1
 [robot]
 asset = "../assets/garcia.toml"
 "#;
