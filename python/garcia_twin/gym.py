@@ -89,11 +89,11 @@ def _scenario(scenario) -> _native.Scenario:
 
 
 def _observation_space(lookahead_len: int) -> spaces.Box:
-    n = 7 + lookahead_len
-    low = np.full(n, -np.inf)
-    high = np.full(n, np.inf)
-    low[2], high[2] = -np.pi, np.pi
-    return spaces.Box(low, high, dtype=np.float64)
+    """Finite bounds no run reaches: the parameter registry's for positions (10⁴ m),
+    speeds (100 m/s), yaw rates (10³ rad/s) and wheel speeds (10⁴ rad/s); curvature
+    10⁴ /m (a 0.1 mm radius); ψ_e within ±π."""
+    high = np.array([1e4, 1e4, np.pi] + [1e4] * lookahead_len + [100.0, 1e3, 1e4, 1e4])
+    return spaces.Box(-high, high, dtype=np.float64)
 
 
 def _native_env(scenario, num_envs, *, model, action, lookahead, off_path_limit, weights,

@@ -23,7 +23,7 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 use rayon::prelude::*;
 
 use crate::document::Document;
-use crate::scenario::{PyScenario, unknown_key_message};
+use crate::scenario::PyScenario;
 use crate::stepping::{Episode, stepping_rate};
 
 /// One randomised key: drawn uniformly from [lo, hi] every episode.

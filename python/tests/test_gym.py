@@ -19,15 +19,19 @@ def paper(**values):
     return sc
 
 
-def test_check_env_passes_without_warnings():
+def test_check_env_passes_without_warnings(tmp_path):
     from gymnasium.utils.env_checker import check_env
 
-    for mode in (None, "rgb_array"):
-        env = PathFollowEnv(paper(duration=2.0), render_mode=mode)
+    for mode in (None, "rgb_array", "rerun"):
+        # Made through the registry, so that the checker can remake it in other modes.
+        # (make deep-copies its arguments: the scenario goes by its path.)
+        env = gymnasium.make("GarciaTwin/PathFollow-v0", scenario=default_scenario(),
+                             render_mode=mode, rrd_dir=str(tmp_path)).unwrapped
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             check_env(env, skip_render_check=mode is None)
         assert [str(w.message) for w in caught] == []
+        env.close()
 
 
 def test_rgb_array_draws_the_robot_where_it_is():
@@ -38,14 +42,14 @@ def test_rgb_array_draws_the_robot_where_it_is():
     robot = np.all(img == (230, 120, 30), axis=2)
     path = np.all(img == (40, 70, 200), axis=2)
     assert robot.sum() > 20 and path.sum() > 500
-    for _ in range(120):
+    for _ in range(30):
         env.step(np.array([1.0, 0.0]))
     moved = np.all(env.render() == (230, 120, 30), axis=2)
     assert (moved & ~robot).sum() > 20
 
 
 def test_registered_and_made_by_gymnasium():
-    env = gymnasium.make("GarciaTwin/PathFollow-v0", scenario=paper(duration=1.0))
+    env = gymnasium.make("GarciaTwin/PathFollow-v0")
     obs, info = env.reset(seed=3)
     assert obs.shape == (10,) and info["episode"] == 0
     venv = gymnasium.make_vec("GarciaTwin/PathFollow-v0", num_envs=3,
@@ -131,24 +135,27 @@ def test_law_commands_through_the_env_reproduce_run():
 
 
 def test_randomised_friction_is_in_info_and_in_the_physics():
-    # A hard turn at full speed: on μ = 0.05 the wheels slide, on 0.9 they grip.
+    # Full speed with a turn: on μ = 0.05 the wheels spin out and the robot barely
+    # moves; on μ = 0.9 they grip. Same actions, same wheel commands.
     runs = {}
     for mu in (0.05, 0.9):
         env = VectorPathFollowEnv(1, paper(duration=2.0), seed=1,
                                   randomize={"physics.friction": (mu, mu)})
         _, info = env.reset(seed=1)
         assert info["randomized"]["physics.friction"][0] == mu
-        slip, poses = [], []
+        poses = [env.native.poses()[0]]
         for _ in range(60):
-            _, _, term, _, info = env.step(np.array([[1.0, 0.6]]))
-            slip.append(np.abs(env.native.lateral_slip()[0]).max())
+            obs, _, term, _, info = env.step(np.array([[1.0, 0.6]]))
+            assert info["randomized"]["physics.friction"][0] == mu
             poses.append(env.native.poses()[0])
-            if term[0]:
-                break
-        runs[mu] = (max(slip), np.array(poses))
-    assert runs[0.05][0] > 2 * runs[0.9][0]
-    n = min(len(runs[0.05][1]), len(runs[0.9][1]))
-    assert np.abs(runs[0.05][1][:n, :2] - runs[0.9][1][:n, :2]).max() > 0.01
+            assert not term[0]
+        p = np.array(poses)
+        # Distance the chassis travelled, and the speed the wheels claim (obs v).
+        runs[mu] = (np.hypot(*np.diff(p[:, :2], axis=0).T).sum(), obs[0, 6])
+    (low, v_low), (high, v_high) = runs[0.05], runs[0.9]
+    assert low < 0.5 * high, runs
+    # The wheels turned about as fast on both floors: the difference is slip.
+    assert v_low > 0.5 * v_high, runs
 
 
 def test_an_action_outside_the_space_is_clipped():
