@@ -112,6 +112,12 @@ def bench_vector_env(env_steps=3200, repeat=3):
     control period of 1/120 s each, eight physics steps), the 1- and 2-thread pools
     alternated pass by pass so that both see the same load. Actions are fixed random
     draws, so some episodes end and autoreset inside the timing, as in training.
+
+    "cores" is the process's CPU time over the wall time of the pass: the cores the
+    scheduler gave. On a loaded machine with autogroup scheduling (Linux's default for
+    desktop sessions) a process gets its group's share however many threads it runs,
+    so 2/1 then measures the machine; env-steps per CPU-second (the last columns) shows
+    whether the threads themselves lose anything.
     """
     import numpy as np
 
@@ -119,23 +125,29 @@ def bench_vector_env(env_steps=3200, repeat=3):
 
     sc = gt.Scenario.load(PAPER)
     print("## VectorPathFollowEnv (paper scenario, dynamic plant, 120 Hz steps)")
-    print("| envs | 1 thread [env-steps/s] | 2 threads [env-steps/s] | 2/1 |")
-    print("|---|---|---|---|")
+    print("| envs | 1 thread [env-steps/s] | 2 threads [env-steps/s] | 2/1 "
+          "| cores 1 / 2 thr | env-steps per CPU-s 1 / 2 thr |")
+    print("|---|---|---|---|---|---|")
     ratio64 = None
     for n in (1, 8, 64):
         steps = max(env_steps // n, 20)
         acts = np.random.default_rng(0).uniform(-1, 1, (steps, n, 2)) * [0.3, 0.1] + [0.25, 0]
         envs = {t: VectorPathFollowEnv(n, sc, num_threads=t, seed=0) for t in (1, 2)}
         rates = {1: [], 2: []}
+        cores = {1: [], 2: []}
         for _ in range(repeat):
             for t, env in envs.items():
                 env.reset(seed=0)
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 for a in acts:
                     env.step(a)
-                rates[t].append(n * steps / (time.perf_counter() - t0))
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+                rates[t].append(n * steps / wall)
+                cores[t].append(cpu / wall)
         r1, r2 = statistics.median(rates[1]), statistics.median(rates[2])
-        print(f"| {n} | {r1:,.0f} | {r2:,.0f} | {r2 / r1:.2f} |")
+        c1, c2 = statistics.median(cores[1]), statistics.median(cores[2])
+        print(f"| {n} | {r1:,.0f} | {r2:,.0f} | {r2 / r1:.2f} | {c1:.2f} / {c2:.2f} "
+              f"| {r1 / c1:,.0f} / {r2 / c2:,.0f} |")
         if n == 64:
             ratio64 = r2 / r1
     print()

@@ -1,6 +1,6 @@
 """Train a linear path-following policy on the twin by the cross-entropy method.
 
-    python examples/python/train_cem.py [--generations 12] [--population 32] [--duration 12]
+    python examples/python/train_cem.py [--generations 20] [--population 32] [--duration 12]
 
 No deep-learning framework: the policy is a = tanh(W · (obs ⊙ scale) + b), 2 × 10 + 2
 parameters, and CEM keeps a Gaussian over them. Each generation draws `population`
@@ -61,7 +61,7 @@ def episode_returns(env, act):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--generations", type=int, default=12)
+    ap.add_argument("--generations", type=int, default=20)
     ap.add_argument("--population", type=int, default=32)
     ap.add_argument("--duration", type=float, default=12.0, help="episode length [s]")
     ap.add_argument("--threads", type=int, default=None)
