@@ -252,18 +252,21 @@ pub fn curvature(pp: &PathPoint) -> f64 {
     (pp.d1.x * pp.d2.y - pp.d1.y * pp.d2.x) / (s * s * s)
 }
 
-/// The θ at arc length `ds` ≥ 0 [m] ahead of `theta`: midpoint steps of
-/// about [`ARC_STEP`] along ds = s(θ) dθ, the last one cut to land on `ds`
-/// (bounded: `ds` ≤ [`MAX_LOOKAHEAD`] gives at most 10⁴ steps).
+/// The θ at arc length `ds` ≥ 0 [m] ahead of `theta`: dθ/ds = 1/s(θ)
+/// integrated by classical Runge–Kutta over steps of about [`ARC_STEP`], the
+/// last one cut to land on `ds` (bounded: `ds` ≤ [`MAX_LOOKAHEAD`] gives at
+/// most 10⁴ steps; exact where s is constant).
 pub fn theta_ahead(path: &dyn Path, theta: f64, ds: f64) -> f64 {
+    let rate = |th: f64| 1.0 / path.eval(th).s();
     let mut th = theta;
     let mut left = ds.min(MAX_LOOKAHEAD);
     while left > 1e-12 {
         let h = left.min(ARC_STEP);
-        // s at the midpoint of a step of arc h.
-        let s0 = path.eval(th).s();
-        let s_mid = path.eval(th + 0.5 * h / s0).s();
-        th += h / s_mid;
+        let k1 = rate(th);
+        let k2 = rate(th + 0.5 * h * k1);
+        let k3 = rate(th + 0.5 * h * k2);
+        let k4 = rate(th + h * k3);
+        th += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
         left -= h;
     }
     th
