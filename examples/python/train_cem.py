@@ -38,7 +38,9 @@ def policy(params, obs):
 def episode_returns(env, act):
     """One episode per sub-env from a seeded reset: the return of each (the steps after
     its first termination or truncation, autoreset ones included, are not counted), its
-    RMS and largest true cross-track error [m] and its path covered [m]."""
+    RMS and largest true cross-track error [m], its path covered [m] and its RMS
+    cross-track error over the episode's second half [m] (after the start's transient;
+    NaN if it ended before)."""
     obs, _ = env.reset(seed=0)
     n = env.num_envs
     ret = np.zeros(n)
@@ -46,6 +48,9 @@ def episode_returns(env, act):
     worst = np.zeros(n)
     covered = np.zeros(n)
     steps = np.zeros(n)
+    late_sq = np.zeros(n)
+    late = np.zeros(n)
+    half = 0.5 * env.native.duration
     live = np.ones(n, dtype=bool)
     while live.any():
         obs, r, term, trunc, info = env.step(act(obs))
@@ -55,8 +60,13 @@ def episode_returns(env, act):
         worst = np.where(live, np.maximum(worst, np.abs(y)), worst)
         covered += np.where(live, info["progress"], 0.0)
         steps += live
+        in_late = live & (info["t"] > half)
+        late_sq += np.where(in_late, y * y, 0.0)
+        late += in_late
         live &= ~(term | trunc)
-    return ret, np.sqrt(sq / steps), worst, covered
+    with np.errstate(invalid="ignore", divide="ignore"):
+        late_rms = np.sqrt(late_sq / late)
+    return ret, np.sqrt(sq / steps), worst, covered, late_rms
 
 
 def main():
@@ -84,7 +94,7 @@ def main():
     for g in range(args.generations):
         cand = mean + std * rng.standard_normal((args.population, dim))
         cand[0] = mean  # the current mean is always evaluated
-        ret, rms, _, _ = episode_returns(env, lambda o: policy(cand, o))
+        ret, rms, *_ = episode_returns(env, lambda o: policy(cand, o))
         elite = cand[np.argsort(ret)[-n_elite:]]
         mean = elite.mean(axis=0)
         std = elite.std(axis=0) + 0.02 * (1 - g / args.generations)
@@ -97,10 +107,12 @@ def main():
     pol = episode_returns(one, lambda o: policy(mean[None, :], o))
     law = episode_returns(one, lambda o: one.law_actions())
     print()
-    print("| controller | return [m] | RMS cross-track [cm] | max cross-track [cm] | path covered [m] |")
-    print("|---|---|---|---|---|")
-    for name, (r, rms, worst, cov) in (("CEM linear policy", pol), ("maneuvering law", law)):
-        print(f"| {name} | {r[0]:.3f} | {rms[0] * 100:.1f} | {worst[0] * 100:.1f} | {cov[0]:.2f} |")
+    print("| controller | return [m] | RMS cross-track [cm] | max cross-track [cm] "
+          "| RMS cross-track, 2nd half [cm] | path covered [m] |")
+    print("|---|---|---|---|---|---|")
+    for name, (r, rms, worst, cov, late) in (("CEM linear policy", pol), ("maneuvering law", law)):
+        print(f"| {name} | {r[0]:.3f} | {rms[0] * 100:.1f} | {worst[0] * 100:.1f} "
+              f"| {late[0] * 100:.1f} | {cov[0]:.2f} |")
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
 
 
