@@ -126,7 +126,8 @@ class VectorPathFollowEnv(VectorEnv):
     scenario's); ``teacher=True`` runs the scenario's own law alongside, whose normalised
     commands ``law_actions()`` gives (for baselines and imitation).
 
-    ``info`` holds arrays of length N: ``episode`` (each sub-env's episode number),
+    ``info`` holds arrays of length N: ``episode_index`` (each sub-env's episode number;
+    not ``episode``, which RecordEpisodeStatistics writes),
     ``randomized`` (a dict of key → drawn values), ``clipped``, ``termination`` (codes,
     see ``TERMINATIONS``), ``cross_track`` [m], ``progress`` [m] and ``t`` [s]; each with
     its ``_key`` mask.
@@ -163,7 +164,7 @@ class VectorPathFollowEnv(VectorEnv):
         mask = np.ones(self.num_envs, dtype=bool)
         drawn = n.drawn()
         info = {
-            "episode": n.episodes().astype(np.int64),
+            "episode_index": n.episodes().astype(np.int64),
             "randomized": {k: drawn[:, i].copy() for i, k in enumerate(self._keys)},
             "clipped": n.clipped(),
             "termination": n.termination(),
@@ -241,7 +242,7 @@ class PathFollowEnv(gymnasium.Env):
         n = self._native
         drawn = n.drawn()
         return {
-            "episode": int(n.episodes()[0]),
+            "episode_index": int(n.episodes()[0]),
             "randomized": {k: float(drawn[0, i]) for i, k in enumerate(self._keys)},
             "clipped": bool(n.clipped()[0]),
             "termination": TERMINATIONS[int(n.termination()[0])],

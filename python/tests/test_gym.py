@@ -51,7 +51,7 @@ def test_rgb_array_draws_the_robot_where_it_is():
 def test_registered_and_made_by_gymnasium():
     env = gymnasium.make("GarciaTwin/PathFollow-v0")
     obs, info = env.reset(seed=3)
-    assert obs.shape == (10,) and info["episode"] == 0
+    assert obs.shape == (10,) and info["episode_index"] == 0
     venv = gymnasium.make_vec("GarciaTwin/PathFollow-v0", num_envs=3,
                               vectorization_mode="vector_entry_point",
                               scenario=paper(duration=1.0))
@@ -91,7 +91,7 @@ def test_autoreset_follows_next_step():
     # 1 m off the figure eight's start: past the 0.5 m limit, terminated at once.
     env = VectorPathFollowEnv(2, paper(**{"initial.x": 1.6}), seed=0)
     first, info = env.reset(seed=0)
-    assert list(info["episode"]) == [0, 0]
+    assert list(info["episode_index"]) == [0, 0]
     obs, r, term, trunc, info = env.step(np.zeros((2, 2)))
     assert term.all() and not trunc.any()
     assert list(info["termination"]) == [1, 1]
@@ -100,7 +100,7 @@ def test_autoreset_follows_next_step():
     obs, r, term, trunc, info = env.step(np.full((2, 2), 0.7))
     assert np.array_equal(obs, first)
     assert np.all(r == 0.0) and not term.any() and not trunc.any()
-    assert list(info["episode"]) == [1, 1]
+    assert list(info["episode_index"]) == [1, 1]
     obs, r, term, trunc, info = env.step(np.zeros((2, 2)))
     assert term.all()
 
@@ -117,7 +117,7 @@ def test_truncation_at_the_duration_then_reset():
         assert steps < 100
     assert not term[0] and steps == 12 and abs(info["t"][0] - 0.1) < 1e-9
     obs, r, term, trunc, info = env.step(np.zeros((1, 2)))
-    assert r[0] == 0.0 and info["t"][0] == 0.0 and info["episode"][0] == 1
+    assert r[0] == 0.0 and info["t"][0] == 0.0 and info["episode_index"][0] == 1
 
 
 def test_law_commands_through_the_env_reproduce_run():
