@@ -177,10 +177,27 @@ class VectorPathFollowEnv(VectorEnv):
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Reset every sub-env (``seed``: number the episodes from 0 under it)."""
-        super().reset(seed=seed)
-        self._native.reset(self._obs, seed=seed)
-        return self._obs.copy(), self._info()
+        """Reset every sub-env (``seed``: number the episodes from 0 under it), or with
+        ``options={"reset_mask": mask}`` (a bool array of length N) only those where
+        ``mask`` is true, each to its next episode (the seed is then that of the last
+        full reset)."""
+        mask = None if options is None else options.get("reset_mask")
+        if mask is None:
+            super().reset(seed=seed)
+            self._native.reset(self._obs, seed=seed)
+            return self._obs.copy(), self._info()
+        if seed is not None:
+            raise ValueError("a seed goes with a full reset, not with `reset_mask`")
+        if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_
+                and mask.shape == (self.num_envs,)):
+            raise TypeError(f"`options['reset_mask']` must be a numpy bool array of shape "
+                            f"({self.num_envs},)")
+        self._native.reset_mask(mask, self._obs)
+        info = self._info()
+        for k in list(info):
+            if k.startswith("_"):
+                info[k] = mask.copy()
+        return self._obs.copy(), info
 
     def step(self, actions):
         """Step every sub-env; NEXT_STEP autoreset (see the class docstring)."""

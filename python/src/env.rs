@@ -14,7 +14,7 @@ use garcia_twin::sim::path_follow::{ActionMode, PathFollow, StepSignals, TaskCon
 use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::trace::{Event, EventKind, Sample};
 use garcia_twin::sim::{Model, Observer, SimError, Trace};
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadwriteArray2};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray2};
 use pyo3::exceptions::{PyIndexError, PyKeyError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -559,6 +559,41 @@ impl PyVecPathFollow {
                 subs.par_iter_mut()
                     .zip(out.par_chunks_mut(k))
                     .map(|(s, o)| s.reset(sh, o))
+                    .collect::<Vec<_>>()
+            })
+        });
+        first_error(py, results)
+    }
+
+    /// Reset only the sub-environments where `mask` is true (Gymnasium's
+    /// `reset_mask`; an adapter to same-step autoreset calls it for the
+    /// ones just done), writing their rows of `obs`; the other rows and
+    /// sub-environments are left as they are.
+    fn reset_mask(
+        &mut self,
+        py: Python<'_>,
+        mask: PyReadonlyArray1<'_, bool>,
+        mut obs: PyReadwriteArray2<'_, f64>,
+    ) -> PyResult<()> {
+        self.check_obs(&mut obs)?;
+        let m = mask.as_array().to_vec();
+        if m.len() != self.subs.len() {
+            return Err(PyValueError::new_err(format!(
+                "the reset mask has {} entries, not {}",
+                m.len(),
+                self.subs.len()
+            )));
+        }
+        let out = obs
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let (sh, subs, pool, k) = (&self.sh, &mut self.subs, &self.pool, self.obs_len);
+        let results = py.detach(|| {
+            pool.install(|| {
+                subs.par_iter_mut()
+                    .zip(out.par_chunks_mut(k))
+                    .zip(m.par_iter())
+                    .map(|((s, o), &on)| if on { s.reset(sh, o) } else { Ok(()) })
                     .collect::<Vec<_>>()
             })
         });

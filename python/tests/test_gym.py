@@ -105,6 +105,18 @@ def test_autoreset_follows_next_step():
     assert term.all()
 
 
+def test_reset_mask_resets_only_the_masked():
+    env = VectorPathFollowEnv(3, paper(duration=1.0), seed=0)
+    first, _ = env.reset(seed=0)
+    for _ in range(5):
+        obs, *_ = env.step(np.full((3, 2), 0.3))
+    obs2, info = env.reset(options={"reset_mask": np.array([False, True, False])})
+    assert np.array_equal(obs2[1], first[1]) and np.array_equal(obs2[[0, 2]], obs[[0, 2]])
+    assert list(info["episode_index"]) == [0, 1, 0] and list(info["_t"]) == [False, True, False]
+    # Five updates at 120 Hz on the 1 ms physics clock: t = 42 ms.
+    assert list(info["t"]) == [0.042, 0.0, 0.042]
+
+
 def test_truncation_at_the_duration_then_reset():
     env = VectorPathFollowEnv(1, paper(duration=0.1), model="kinematic", teacher=True)
     env.reset(seed=0)
