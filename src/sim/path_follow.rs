@@ -20,7 +20,7 @@
 //! **Observation** (all from the *measured* pose, the one the scenario's
 //! sensor gives a controller, against the closest point of the path tracked
 //! from update to update, [`closest::track`]), in this order:
-//! - `x_e`, `y_e` [m]: the robot's position relative to the closest point
+//! - `x_e`, `y_e` \[m\]: the robot's position relative to the closest point
 //!   Y_r(θ_c) in the path frame there (x along the unit tangent, y along
 //!   the left normal): x_e ≈ 0 except past an open path's end, y_e the
 //!   signed cross-track error (positive: the robot is left of the path);
@@ -106,9 +106,9 @@ pub struct TaskConfig {
     /// What an action means.
     pub action: ActionMode,
     /// Arc lengths ahead of the closest point where the curvature is
-    /// observed [m].
+    /// observed \[m\].
     pub lookahead: Vec<f64>,
-    /// Largest cross-track distance of a running episode [m].
+    /// Largest cross-track distance of a running episode \[m\].
     pub off_path_limit: f64,
     /// The reward's weights.
     pub weights: Weights,
@@ -125,9 +125,9 @@ impl Default for TaskConfig {
     }
 }
 
-/// Longest look-ahead [m]; the arc marching is bounded by it.
+/// Longest look-ahead \[m\]; the arc marching is bounded by it.
 pub const MAX_LOOKAHEAD: f64 = 100.0;
-/// Arc-length step of the look-ahead and progress integrals [m].
+/// Arc-length step of the look-ahead and progress integrals \[m\].
 const ARC_STEP: f64 = 0.01;
 
 impl TaskConfig {
@@ -252,7 +252,7 @@ pub fn curvature(pp: &PathPoint) -> f64 {
     (pp.d1.x * pp.d2.y - pp.d1.y * pp.d2.x) / (s * s * s)
 }
 
-/// The θ at arc length `ds` ≥ 0 [m] ahead of `theta`: dθ/ds = 1/s(θ)
+/// The θ at arc length `ds` ≥ 0 \[m\] ahead of `theta`: dθ/ds = 1/s(θ)
 /// integrated by classical Runge–Kutta over steps of about [`ARC_STEP`], the
 /// last one cut to land on `ds` (bounded: `ds` ≤ [`MAX_LOOKAHEAD`] gives at
 /// most 10⁴ steps; exact where s is constant).
@@ -272,7 +272,7 @@ pub fn theta_ahead(path: &dyn Path, theta: f64, ds: f64) -> f64 {
     th
 }
 
-/// The signed arc length from `a` to `b` along the path [m]: Simpson's rule
+/// The signed arc length from `a` to `b` along the path \[m\]: Simpson's rule
 /// on s(θ) over steps of about [`ARC_STEP`] (at most 10⁴ of them; exact on
 /// a line and a circle, where s is constant).
 pub fn arc_between(path: &dyn Path, a: f64, b: f64) -> f64 {
@@ -333,7 +333,7 @@ pub struct StepSignals {
     pub truth: Pose,
     /// A collision event came during the step.
     pub collided: bool,
-    /// Normal loads (left, right, caster) [N] at the step's end (the twin only).
+    /// Normal loads (left, right, caster) \[N\] at the step's end (the twin only).
     pub loads: Option<[f64; 3]>,
     /// v_d at the step's start [m/s].
     pub v_d: f64,
@@ -342,11 +342,11 @@ pub struct StepSignals {
 /// One step's judgement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome {
-    /// The reward [m].
+    /// The reward \[m\].
     pub reward: f64,
-    /// Δs, the progress along the path [m].
+    /// Δs, the progress along the path \[m\].
     pub progress: f64,
-    /// The true cross-track error at the step's end [m].
+    /// The true cross-track error at the step's end \[m\].
     pub cross_track: f64,
     /// Why the episode ends here, if it does.
     pub terminated: Option<Termination>,
@@ -358,16 +358,16 @@ pub struct Outcome {
 pub struct PathFollow {
     config: TaskConfig,
     limits: ActionLimits,
-    /// Control period T [s].
+    /// Control period T \[s\].
     period: f64,
-    /// How far past an open path's ends a global search looks [m].
+    /// How far past an open path's ends a global search looks \[m\].
     reach: f64,
     theta_measured: f64,
     theta_true: f64,
 }
 
 impl PathFollow {
-    /// The task at the start of an episode of `sc`, stepped every `period` [s].
+    /// The task at the start of an episode of `sc`, stepped every `period` \[s\].
     pub fn new(sc: &Scenario, config: TaskConfig, period: f64) -> Self {
         let p0 = sc.initial_pose.position();
         let reach = (sc.speed.max_abs() * sc.duration).max(1.0);
