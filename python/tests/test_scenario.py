@@ -77,3 +77,13 @@ def test_plausibility_warnings_go_through_warnings(paper):
 def test_missing_file():
     with pytest.raises(FileNotFoundError, match="nope.toml"):
         gt.Scenario.load("nope.toml")
+
+
+def test_asset_keys_set_the_robot(paper):
+    sc = paper.copy()
+    sc.set("motor.resistance", 11.0)
+    assert sc.get("motor.resistance") == 11.0
+    assert "resistance = 11.0" in sc.asset_to_toml()
+    # A motor of another resistance: the twin runs differently.
+    a, b = gt.run(paper, model="dynamic").trace["x"], gt.run(sc, model="dynamic").trace["x"]
+    assert not (a == b).all()

@@ -48,9 +48,10 @@ def test_reset_starts_over(paper):
     again = [sim.step((0.3, 0.4)) for _ in range(50)]
     assert first == again
     assert sim.wheel_speeds is not None and len(sim.loads) == 3
-    # Statics: at rest the loads carry the robot's weight.
+    # Statics by hand: at rest the three contacts carry the robot's weight m g.
     sim.reset()
-    assert sum(sim.loads) == pytest.approx(sum(first[0]["loads"]), rel=0.05)
+    m = paper.get("inertia.mass") + paper.get("robot.payload")
+    assert sum(sim.loads) == pytest.approx(m * paper.get("physics.gravity"), rel=1e-9)
 
 
 def test_record_writes_the_episode(paper, tmp_path):
