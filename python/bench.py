@@ -35,7 +35,7 @@ def median_time(f, repeat):
     return statistics.median(ts)
 
 
-def bench_run(repeat=5):
+def bench_run(repeat=9):
     """run() with the built-in law against `garcia-twin run --no-record` (both plants).
 
     The command line's time is its own simulated time over its real-time factor
