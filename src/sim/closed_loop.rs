@@ -126,6 +126,21 @@ pub struct RunEnd {
     pub dynamic: Option<DynamicSummary>,
 }
 
+/// The twin of a scenario: its robot in its world, the odometry with the
+/// asset's nominal geometry, P at the initial pose, at rest. (Here, above
+/// both the plant and the scenario, so that neither imports the other.)
+pub fn scenario_twin(sc: &Scenario) -> anyhow::Result<crate::sim::plant::twin::Twin> {
+    use crate::sim::plant::twin::{CompileOptions, Twin, TwinModel, TwinStart};
+    let opts = CompileOptions {
+        odometry_geometry: Some(sc.nominal_geometry.clone()),
+    };
+    let model = TwinModel::compile(&sc.robot, &sc.env, &opts)?;
+    Twin::from_model(
+        std::sync::Arc::new(model),
+        TwinStart::AtRest(sc.initial_pose),
+    )
+}
+
 /// A plant the sampled loop can own: the ideal unicycle or the physics twin.
 /// `Clone` is a snapshot of its whole state (the twin's model is shared).
 #[derive(Debug, Clone)]
@@ -144,8 +159,7 @@ impl AnyPlant {
                 AnyPlant::Kinematic(Unicycle::new(scenario.initial_pose, scenario.clock().dt()))
             }
             Model::Dynamic => AnyPlant::Dynamic(Box::new(
-                crate::sim::plant::twin::Twin::for_scenario(scenario)
-                    .map_err(|e| SimError::Setup(format!("{e:#}")))?,
+                scenario_twin(scenario).map_err(|e| SimError::Setup(format!("{e:#}")))?,
             )),
         })
     }

@@ -26,7 +26,7 @@ pub mod trace;
 pub use closed_loop::{
     AnyPlant, CommandShaper, CommandSource, LoopState, Model, Observer, RunEnd, RunOptions,
     SimError, Tee, Trace, Update, control_error, control_input, run_continuous, run_controller,
-    run_driven, run_sampled,
+    run_driven, run_sampled, scenario_twin,
 };
 
 use closed_loop::sampled_plant;

@@ -984,16 +984,6 @@ impl Twin {
         )
     }
 
-    /// The twin of a scenario: its robot in its world, the odometry with the
-    /// asset's nominal geometry, P at the initial pose, at rest.
-    pub fn for_scenario(sc: &crate::sim::scenario::Scenario) -> Result<Twin> {
-        let opts = CompileOptions {
-            odometry_geometry: Some(sc.nominal_geometry.clone()),
-        };
-        let model = TwinModel::compile(&sc.robot, &sc.env, &opts)?;
-        Twin::from_model(Arc::new(model), TwinStart::AtRest(sc.initial_pose))
-    }
-
     /// A twin of a compiled model, started as `start` says.
     pub fn from_model(model: Arc<TwinModel>, start: TwinStart) -> Result<Twin> {
         let state = TwinState::new(&model, start)?;
