@@ -142,11 +142,12 @@ impl Observer for SignalWatch<'_> {
     fn sample(&mut self, s: &Sample) {
         self.inner.sample(s);
         self.rows += 1;
-        if self.rows % 2048 == 0 && self.error.is_none() {
-            if let Err(e) = Python::attach(|py| py.check_signals()) {
-                self.error = Some(e);
-                self.stop.store(true, Ordering::Relaxed);
-            }
+        if self.rows.is_multiple_of(2048)
+            && self.error.is_none()
+            && let Err(e) = Python::attach(|py| py.check_signals())
+        {
+            self.error = Some(e);
+            self.stop.store(true, Ordering::Relaxed);
         }
     }
     fn event(&mut self, e: &Event) {

@@ -9,7 +9,7 @@
 //! holds either the old file or the whole new one (the rename alone may reach
 //! the disk before the data, leaving a zero-length file under the final name).
 //!
-//! Every output file of garcia-twin goes through this module: [`write`] and
+//! Every output file of garcia-twin goes through this module: [`write()`] and
 //! [`AtomicFile`] for files written here, [`Staged`] for files another library
 //! writes (Rerun's file sink), and [`commit_all`] for a report whose files
 //! must land together or not at all.

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::sim::trace::Sample;
 
-/// The columns, in order: time [s], the true pose (x, y [m], ψ [rad]), the
+/// The columns, in order: time \[s\], the true pose (x, y \[m\], ψ \[rad\]), the
 /// controller's θ and ω_s, its command v [m/s] and ω [rad/s], the errors of
 /// eq. 17, ζ (eq. 20) and the Lyapunov function W (eq. 23).
 pub const COLUMNS: [&str; 13] = [

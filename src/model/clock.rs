@@ -56,7 +56,7 @@ pub struct Ticker {
     dt_ns: u128,
 }
 
-/// The slowest rate a [`Ticker`] takes [Hz]: one firing in 1000 s.
+/// The slowest rate a [`Ticker`] takes \[Hz\]: one firing in 1000 s.
 pub const MIN_RATE_HZ: f64 = 1e-3;
 
 impl Ticker {

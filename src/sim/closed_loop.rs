@@ -648,7 +648,7 @@ impl LoopState {
         })
     }
 
-    /// Time of the step the loop stands at [s].
+    /// Time of the step the loop stands at \[s\].
     pub fn t(&self) -> f64 {
         self.clock.t_ns(self.k) as f64 * 1e-9
     }

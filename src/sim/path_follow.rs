@@ -24,7 +24,7 @@
 //!   Y_r(θ_c) in the path frame there (x along the unit tangent, y along
 //!   the left normal): x_e ≈ 0 except past an open path's end, y_e the
 //!   signed cross-track error (positive: the robot is left of the path);
-//! - `ψ_e` [rad]: ψ − ψ_p(θ_c) wrapped into (−π, π] (positive: the robot
+//! - `ψ_e` \[rad\]: ψ − ψ_p(θ_c) wrapped into (−π, π] (positive: the robot
 //!   points left of the path's direction);
 //! - `κ(s_i)` [1/m], one per look-ahead distance s_i: the signed curvature of
 //!   the path at arc length s_i ahead of the closest point (positive: it
@@ -253,7 +253,7 @@ pub fn curvature(pp: &PathPoint) -> f64 {
 }
 
 /// The θ at arc length `ds` ≥ 0 \[m\] ahead of `theta`: dθ/ds = 1/s(θ)
-/// integrated by classical Runge–Kutta over steps of about [`ARC_STEP`], the
+/// integrated by classical Runge–Kutta over steps of about `ARC_STEP`, the
 /// last one cut to land on `ds` (bounded: `ds` ≤ [`MAX_LOOKAHEAD`] gives at
 /// most 10⁴ steps; exact where s is constant).
 pub fn theta_ahead(path: &dyn Path, theta: f64, ds: f64) -> f64 {
@@ -273,7 +273,7 @@ pub fn theta_ahead(path: &dyn Path, theta: f64, ds: f64) -> f64 {
 }
 
 /// The signed arc length from `a` to `b` along the path \[m\]: Simpson's rule
-/// on s(θ) over steps of about [`ARC_STEP`] (at most 10⁴ of them; exact on
+/// on s(θ) over steps of about `ARC_STEP` (at most 10⁴ of them; exact on
 /// a line and a circle, where s is constant).
 pub fn arc_between(path: &dyn Path, a: f64, b: f64) -> f64 {
     if a == b {

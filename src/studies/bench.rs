@@ -101,10 +101,10 @@ pub struct StepTimes {
     /// step as the twin touches it \[s\].
     pub coasting_s: f64,
     /// A step of a cloned twin (a snapshot: a new, primed rapier pipeline
-    /// over the cloned sets) [s], and of the original in the same
-    /// interleaved chunks [s].
+    /// over the cloned sets) \[s\], and of the original in the same
+    /// interleaved chunks \[s\].
     pub snapshot_s: f64,
-    /// The original twin's step, timed against the snapshot's [s].
+    /// The original twin's step, timed against the snapshot's \[s\].
     pub original_s: f64,
     /// Chunks timed, each of [`StepTimes::chunk`] steps.
     pub chunks: u64,
@@ -173,7 +173,7 @@ pub fn physics_step(sc: &Scenario, repeat: u32) -> anyhow::Result<StepTimes> {
     })
 }
 
-/// What a twin costs to make, fastest of `n` [s]: compiling its model
+/// What a twin costs to make, fastest of `n` \[s\]: compiling its model
 /// (validation, loads, the rapier world's recipe), starting a state on it,
 /// and cloning a state.
 pub fn construction(sc: &Scenario, n: u32) -> anyhow::Result<(f64, f64, f64)> {

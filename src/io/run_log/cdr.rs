@@ -191,7 +191,7 @@ pub fn yaw(x: f64, y: f64, z: f64, w: f64) -> f64 {
 pub struct StampedPose {
     pub stamp_ns: i64,
     pub pose: Pose,
-    /// `pose.position.z` [m] (not used, but checked).
+    /// `pose.position.z` \[m\] (not used, but checked).
     pub z: f64,
     /// The norm of the orientation quaternion as logged (the pose's yaw is
     /// that of the normalised quaternion).

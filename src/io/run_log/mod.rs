@@ -38,7 +38,7 @@ fn show_s(v: f64) -> String {
     show_fixed(v, 3)
 }
 
-/// A log time [s] as a person reads it: to the nanosecond at most, without
+/// A log time \[s\] as a person reads it: to the nanosecond at most, without
 /// trailing zeros (`0.242`, not the `0.24200000000000002` of a difference of
 /// stamps), `{:e}` outside 1e-4 … 1e6.
 pub fn show_time(v: f64) -> String {
@@ -64,20 +64,20 @@ pub struct Bound {
     pub what: &'static str,
 }
 
-/// Positions x, y (and a bag's z) [m]: a 20 km square arena.
+/// Positions x, y (and a bag's z) \[m\]: a 20 km square arena.
 pub const POSITION: Bound = Bound {
     limit: crate::model::registry::POS,
     unit: "m",
     what: "beyond any plausible arena",
 };
-/// A CSV log's heading ψ [rad] (unwrapped headings are fine: 1e6 rad is
+/// A CSV log's heading ψ \[rad\] (unwrapped headings are fine: 1e6 rad is
 /// 160 000 turns, where f64 still resolves 1e-10 rad).
 pub const HEADING: Bound = Bound {
     limit: 1e6,
     unit: "rad",
     what: "more turns than any run",
 };
-/// A CSV log's time column [s]: Unix time in seconds (1.7e9) fits, nanoseconds do not.
+/// A CSV log's time column \[s\]: Unix time in seconds (1.7e9) fits, nanoseconds do not.
 pub const TIME: Bound = Bound {
     limit: 1e10,
     unit: "s",

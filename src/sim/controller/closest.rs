@@ -25,11 +25,11 @@ const MAX_ITER: usize = 200;
 pub struct Frenet {
     pub theta: f64,
     pub point: PathPoint,
-    /// Path heading ψ_p = atan2(y_r', x_r') [rad].
+    /// Path heading ψ_p = atan2(y_r', x_r') \[rad\].
     pub psi_p: f64,
     /// Signed curvature κ = dψ_p/ds [1/m] (positive: the path turns left).
     pub kappa: f64,
-    /// Signed distance of P from the path, positive to its left [m].
+    /// Signed distance of P from the path, positive to its left \[m\].
     pub d: f64,
     /// 1 − κ d; > 0 at a proper closest point.
     pub one_minus_kd: f64,
@@ -70,7 +70,7 @@ impl Frenet {
 }
 
 /// The local minimum of f reached from `theta0`: Newton steps on f'(θ) = 0
-/// (clamped to [`MAX_STEP_ARC`]), and plain descent steps of that length
+/// (clamped to `MAX_STEP_ARC`), and plain descent steps of that length
 /// where f'' ≤ 0. `Some((θ, vanished))`, `vanished` when a descent step was
 /// needed, i.e. the minimum the search started in is gone; `None` if the
 /// search does not converge.
@@ -126,7 +126,7 @@ fn unwrap_near(path: &dyn Path, th: f64, near: f64) -> f64 {
 }
 
 /// The closest point over the whole path (one period of a closed path; an
-/// open path over its span and `reach` [m] beyond each end), as the θ of that
+/// open path over its span and `reach` \[m\] beyond each end), as the θ of that
 /// branch nearest `near`.
 pub fn global(path: &dyn Path, p: Vector2<f64>, near: f64, reach: f64) -> f64 {
     let (lo, hi) = window(path, near, reach);

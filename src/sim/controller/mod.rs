@@ -442,7 +442,7 @@ pub fn wheel_speeds(v: f64, omega: f64, wheel_radius: f64, wheel_separation: f64
 /// What a [`Controller`] sees at one update of the sampled loop.
 #[derive(Clone, Copy)]
 pub struct ControlInput<'a> {
-    /// Time of the update [s].
+    /// Time of the update \[s\].
     pub t: f64,
     /// The measured pose of P: the scenario's sensor, with its rate, latency
     /// and noise (never the plant's true pose).
@@ -557,7 +557,7 @@ pub enum ControlError {
 pub trait Controller {
     /// The command at an update, from the measured pose.
     fn update(&mut self, input: &ControlInput<'_>) -> Result<ControlOutput, ControlError>;
-    /// One physics step of `dt` [s] between updates, the command held.
+    /// One physics step of `dt` \[s\] between updates, the command held.
     fn hold(&mut self, _dt: f64) {}
 }
 

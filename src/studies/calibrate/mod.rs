@@ -149,7 +149,7 @@ pub struct Calibration {
     pub before: SegmentError,
     pub after: SegmentError,
     /// The replay error the noise does not explain, √(after² − floor²) of the
-    /// RMS position errors [m] (`None` without a noise floor).
+    /// RMS position errors \[m\] (`None` without a noise floor).
     pub model_error_m: Option<f64>,
     /// The model error exceeds the noise floor: the standard deviations are
     /// then dominated by model error, and `std_noise_only` is too small.

@@ -62,12 +62,12 @@ pub const DEFAULT_HORIZONS: [f64; 3] = [1.0, 5.0, 10.0];
 /// poses to say anything, and each window costs a [`BURN_IN_S`] burn-in, so a
 /// horizon of a few milliseconds would run for minutes.
 pub const MIN_HORIZON_POSE_PERIODS: f64 = 5.0;
-/// The longest horizon accepted [s] (longer than any log: one window, or none).
+/// The longest horizon accepted \[s\] (longer than any log: one window, or none).
 pub const MAX_HORIZON_S: f64 = 1e6;
 /// Most horizons in one replay (each replays the whole log again in windows).
 pub const MAX_HORIZONS: usize = 20;
 
-/// The median interval between a log's poses [s].
+/// The median interval between a log's poses \[s\].
 pub fn pose_period(log: &Log) -> f64 {
     let mut d: Vec<f64> = log.poses.windows(2).map(|w| w[1].t - w[0].t).collect();
     if d.is_empty() {
@@ -78,7 +78,7 @@ pub fn pose_period(log: &Log) -> f64 {
 }
 
 /// The shortest horizon (replay's windows, calibration's segments) that `logs`
-/// allow [s]: [`MIN_HORIZON_POSE_PERIODS`] median pose periods of the most
+/// allow \[s\]: [`MIN_HORIZON_POSE_PERIODS`] median pose periods of the most
 /// sparsely sampled log, and at least the anchor fit's window.
 pub fn shortest_horizon(logs: &[&Log]) -> f64 {
     logs.iter()

@@ -51,7 +51,7 @@ pub fn write(path: &Path, meta: &RecordMeta, track: &Track) -> anyhow::Result<()
     stage(path, meta, track)?.commit()
 }
 
-/// [`write`] up to the rename (see [`crate::io::atomic_file::Staged`]).
+/// [`write()`] up to the rename (see [`crate::io::atomic_file::Staged`]).
 pub fn stage(
     path: &Path,
     meta: &RecordMeta,

@@ -138,7 +138,7 @@ impl Size {
     }
 }
 
-/// A point that [`Plan::validate`] checks: a variant, or (random designs) the
+/// A point that `Plan::validate` checks: a variant, or (random designs) the
 /// first variant with one axis at an end of its range.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Probe {
@@ -385,7 +385,7 @@ impl Plan {
         }
     }
 
-    /// How many points [`Plan::validate`] checked, and whether they are all the variants.
+    /// How many points `Plan::validate` checked, and whether they are all the variants.
     pub fn checked(&self) -> (usize, bool) {
         match &self.checked {
             None => (self.variant_count(), true),
