@@ -5,23 +5,10 @@ mod common;
 
 use common::*;
 use garcia_twin::sim::controller::{
-    ControlError, ControlInput, ControlOutput, Controller, ControllerKind, LawRunner,
+    ControlError, ControlInput, ControlOutput, Controller, ControllerKind,
 };
 use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, SimError, Trace};
-
-/// The scenario's own law, built from its parts outside `sim::run`.
-fn builtin(sc: &Scenario) -> LawRunner<'_> {
-    let law = sc.law();
-    LawRunner::new(
-        sc.path.as_ref(),
-        law,
-        sc.speed.clone(),
-        law.initial_state(sc.path.as_ref(), sc.initial_pose, sc.initial_state),
-        sc.controller_wheel_radius,
-        sc.controller_wheel_separation,
-    )
-}
 
 fn run_with(sc: &Scenario, model: Model, c: &mut dyn Controller) -> Result<Trace, SimError> {
     let mut tr = Trace::default();
@@ -40,7 +27,7 @@ fn every_builtin_law_through_the_trait_is_bit_identical_to_its_scenario_run() {
             );
         let sc = load_text(&format!("trait-{}", kind.name()), &text).unwrap();
         for model in [Model::Kinematic, Model::Dynamic] {
-            let own = run_with(&sc, model, &mut builtin(&sc)).unwrap();
+            let own = run_with(&sc, model, &mut sc.law_runner()).unwrap();
             let reference = run(&sc, model);
             assert_eq!(own.samples.len(), reference.samples.len());
             // Bit for bit: rows and events (by their shortest round-trip

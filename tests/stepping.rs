@@ -5,21 +5,9 @@
 mod common;
 
 use common::*;
-use garcia_twin::sim::controller::{Controller, LawRunner};
+use garcia_twin::sim::controller::Controller;
 use garcia_twin::sim::scenario::{ControlRate, Scenario};
 use garcia_twin::sim::{AnyPlant, CommandShaper, LoopState, Model, Observer, Trace, control_input};
-
-fn law(sc: &Scenario) -> LawRunner<'_> {
-    let law = sc.law();
-    LawRunner::new(
-        sc.path.as_ref(),
-        law,
-        sc.speed.clone(),
-        law.initial_state(sc.path.as_ref(), sc.initial_pose, sc.initial_state),
-        sc.controller_wheel_radius,
-        sc.controller_wheel_separation,
-    )
-}
 
 /// The loop driven by hand: update, apply, advance, until the end.
 fn stepped(sc: &Scenario, model: Model, obs: &mut dyn Observer) {
@@ -30,7 +18,7 @@ fn stepped(sc: &Scenario, model: Model, obs: &mut dyn Observer) {
     let mut state = LoopState::start(sc, hz, sc.seed, None).unwrap();
     state.measure(plant.as_plant()).unwrap();
     let mut shaper = CommandShaper::new(sc);
-    let mut ctrl = law(sc);
+    let mut ctrl = sc.law_runner();
     loop {
         assert!(state.at_update());
         let (t, measured) = state.update_point().unwrap();

@@ -1,5 +1,6 @@
 """Your own controller: a Python law in the Rust loop."""
 
+import importlib.util
 import math
 import traceback
 
@@ -7,40 +8,20 @@ import numpy as np
 import pytest
 
 import garcia_twin as gt
-from conftest import PAPER
+from conftest import PAPER, ROOT
 
 
-class Kanayama:
-    """Kanayama, Kimura, Miyazaki and Noguchi (ICRA 1990), as src/sim/controller/kanayama.rs:
-    a reference moving along the path at v_d, θ̇_ref = v_d / s(θ_ref), and
-    v = v_r cos ψ_e + K_x x_e, ω = ω_r + v_r (K_y y_e + K_ψ sin ψ_e)."""
+def _load_example(name):
+    """A module of examples/python, so that the test runs the example's own law."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / "python" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
-    def __init__(self, k_x=1.0, k_y=4.0, k_psi=8.0):
-        self.k = (k_x, k_y, k_psi)
 
-    def reset(self, info):
-        self.theta = info["initial_theta"]
-        self.t_prev = 0.0
-        self.theta_dot = 0.0
-
-    def __call__(self, t, pose, path):
-        # The built-in law integrates θ_ref by forward Euler over the hold.
-        self.theta += self.theta_dot * (t - self.t_prev)
-        self.t_prev = t
-        x, y, psi = pose
-        px, py = path.point(self.theta)
-        dx, dy = path.derivative(self.theta)
-        s = math.hypot(dx, dy)
-        v_d, _ = path.desired_speed(t)
-        self.theta_dot = v_d / s
-        omega_r = path.curvature(self.theta) * s * self.theta_dot
-        sp, cp = math.sin(psi), math.cos(psi)
-        ex, ey = px - x, py - y
-        x_e, y_e = cp * ex + sp * ey, -sp * ex + cp * ey
-        sin_e = (dy / s) * cp - (dx / s) * sp
-        cos_e = (dx / s) * cp + (dy / s) * sp
-        k_x, k_y, k_psi = self.k
-        return (v_d * cos_e + k_x * x_e, omega_r + v_d * (k_y * y_e + k_psi * sin_e))
+# Kanayama's law written in Python (examples/python/kanayama.py), as
+# src/sim/controller/kanayama.rs derives it.
+Kanayama = _load_example("kanayama").Kanayama
 
 
 def kanayama_scenario():

@@ -17,7 +17,7 @@ use crate::model::clock::{Clock, Ticker};
 use crate::model::geometry::Pose;
 use crate::sim::controller::{
     self, Command, ControlError, ControlInput, ControlOutput, Controller, ControllerState,
-    LawOutput, LawRunner, LawWarning,
+    LawOutput, LawWarning,
 };
 use crate::sim::plant::kinematic::{Unicycle, unicycle_rhs};
 use crate::sim::plant::{DynamicSummary, Plant, PlantCommand};
@@ -510,16 +510,7 @@ pub fn run_sampled(
     opts: RunOptions<'_>,
     obs: &mut dyn Observer,
 ) -> Result<RunEnd, SimError> {
-    let path = scenario.path.as_ref();
-    let law = scenario.law();
-    let mut runner = LawRunner::new(
-        path,
-        law,
-        scenario.speed.clone(),
-        law.initial_state(path, scenario.initial_pose, scenario.initial_state),
-        scenario.controller_wheel_radius,
-        scenario.controller_wheel_separation,
-    );
+    let mut runner = scenario.law_runner();
     let mut source = ClosedLoop::new(scenario, &mut runner);
     run_driven(
         scenario,

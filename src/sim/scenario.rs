@@ -640,6 +640,21 @@ impl Scenario {
         )
     }
 
+    /// The scenario's own law as the sampled loop runs it: the law at its
+    /// initial state, v_d(t), and the r and B of eq. 39 it assumes.
+    pub fn law_runner(&self) -> crate::sim::controller::LawRunner<'_> {
+        let path = self.path.as_ref();
+        let law = self.law();
+        crate::sim::controller::LawRunner::new(
+            path,
+            law,
+            self.speed.clone(),
+            law.initial_state(path, self.initial_pose, self.initial_state),
+            self.controller_wheel_radius,
+            self.controller_wheel_separation,
+        )
+    }
+
     /// Values that are valid but implausible for a small robot (a mass above
     /// 100 kg, a wheel radius above 0.5 m, a battery above 60 V, a friction
     /// coefficient above 2, …), each naming its file and key. The run goes on;
