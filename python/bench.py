@@ -108,14 +108,18 @@ def bench_sim_step(steps=4000, repeat=3):
     print()
 
 
-def bench_vector_env(env_steps=3200, repeat=3):
+def bench_vector_env(env_steps=6400, repeat=7):
     """VectorPathFollowEnv on the twin (paper scenario): env-steps/s for 1, 8 and 64
     sub-environments on 1 and 2 threads, and the 2-thread/1-thread ratio at 64.
 
-    Each figure is the median of `repeat` passes of about `env_steps` env-steps (one
-    control period of 1/120 s each, eight physics steps), the 1- and 2-thread pools
-    alternated pass by pass so that both see the same load. Actions are fixed random
-    draws, so some episodes end and autoreset inside the timing, as in training.
+    Each pass runs about `env_steps` env-steps (one control period of 1/120 s each,
+    eight physics steps) from a seeded reset, the 1- and 2-thread environments
+    alternated pass by pass, `repeat` pairs in all. The rates are medians over the
+    passes; the ratio is the median of the pairs' ratios, each pair measured back to
+    back, so that the shared machine's slow drifts (seen here: the same 1-thread
+    pass 25 % faster or slower from one minute to the next) cancel. Actions are
+    fixed random draws, so some episodes end and autoreset inside the timing, as in
+    training.
 
     "cores" is the process's CPU time over the wall time of the pass: the cores the
     scheduler gave. On a loaded machine with autogroup scheduling (Linux's default for
@@ -150,13 +154,59 @@ def bench_vector_env(env_steps=3200, repeat=3):
                 cores[t].append(cpu / wall)
         r1, r2 = statistics.median(rates[1]), statistics.median(rates[2])
         c1, c2 = statistics.median(cores[1]), statistics.median(cores[2])
-        print(f"| {n} | {r1:,.0f} | {r2:,.0f} | {r2 / r1:.2f} | {c1:.2f} / {c2:.2f} "
+        ratio = statistics.median(b / a for a, b in zip(rates[1], rates[2]))
+        print(f"| {n} | {r1:,.0f} | {r2:,.0f} | {ratio:.2f} | {c1:.2f} / {c2:.2f} "
               f"| {r1 / c1:,.0f} / {r2 / c2:,.0f} |")
         if n == 64:
-            ratio64 = r2 / r1
+            ratio64 = ratio
     print()
     print(f"2 threads / 1 thread at 64 envs: {ratio64:.2f}× (target ≥ 1.8)")
     print()
+    ceiling = _two_processes(64, max(env_steps // 64, 20), repeat)
+    print(f"Two 1-thread processes at once against one alone (64 envs each): {ceiling:.2f}× "
+          "(what this machine gives two cores of this work with nothing shared; "
+          f"2 threads reach {ratio64 / ceiling:.0%} of it)")
+    print()
+
+
+def _vector_child(n, steps):
+    """One timed pass of a 1-thread vector env, started by a line on stdin (for
+    `_two_processes`); prints env-steps/s."""
+    import numpy as np
+
+    from garcia_twin.gym import VectorPathFollowEnv
+
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, n, 2)) * [0.3, 0.1] + [0.25, 0]
+    env = VectorPathFollowEnv(n, gt.Scenario.load(PAPER), num_threads=1, seed=0)
+    env.reset(seed=0)
+    print("ready", flush=True)
+    sys.stdin.readline()
+    t0 = time.perf_counter()
+    for a in acts:
+        env.step(a)
+    print(n * steps / (time.perf_counter() - t0), flush=True)
+
+
+def _two_processes(n, steps, repeat):
+    """The median over `repeat` back-to-back pairs of (the summed env-steps/s of two
+    1-thread processes started together) / (that of one alone): the machine's own
+    ceiling for two threads, with no memory, allocator or cache line shared."""
+
+    def once(k):
+        procs = [subprocess.Popen([sys.executable, __file__, "--vector-child", str(n), str(steps)],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                 for _ in range(k)]
+        for p in procs:
+            assert p.stdout.readline().strip() == "ready"
+        for p in procs:
+            p.stdin.write("go\n")
+            p.stdin.flush()
+        rates = [float(p.stdout.readline()) for p in procs]
+        for p in procs:
+            p.wait()
+        return sum(rates)
+
+    return statistics.median(once(2) / once(1) for _ in range(repeat))
 
 
 SECTIONS = {
@@ -166,6 +216,9 @@ SECTIONS = {
 }
 
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--vector-child"]:
+        _vector_child(int(sys.argv[2]), int(sys.argv[3]))
+        sys.exit()
     if "bench_vector_env" in globals():
         SECTIONS["vector"] = globals()["bench_vector_env"]
     wanted = sys.argv[1:] or list(SECTIONS)

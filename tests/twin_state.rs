@@ -181,6 +181,35 @@ fn a_clone_is_a_snapshot_while_sliding_on_ice_bit_for_bit() {
 }
 
 #[test]
+fn a_clone_with_a_used_pipeline_has_the_same_future() {
+    // A clone takes the pipeline of a world dropped on its thread: here one
+    // that pressed a chassis of another shape into a wall for 3 s, its
+    // contact and solver buffers full. The clone must still move as the
+    // original, which keeps its own primed pipeline.
+    let robot = Robot::garcia();
+    let mut other = robot.clone();
+    other.geometry.wheel_separation *= 0.9;
+    let wall = compiled(&other, &wall_env(0.8));
+    let mut used = TwinState::new(&wall, TwinStart::AtRest(Pose::new(0.0, 0.0, 0.1))).unwrap();
+    let _ = future(&wall, &mut used, 3000);
+    assert!(!used.dynamic_summary(&wall).collisions.is_empty());
+    let m = compiled(&robot, &wall_env(0.3));
+    let mut s = TwinState::new(&m, TwinStart::AtRest(Pose::new(0.1, 0.2, 0.0))).unwrap();
+    let _ = future(&m, &mut s, 1700);
+    drop(used);
+    let mut snapshot = s.clone();
+    let a = future(&m, &mut s, 2500);
+    let b = future(&m, &mut snapshot, 2500);
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert_eq!(x, y, "{i} steps after the clone");
+    }
+    assert!(
+        !s.dynamic_summary(&m).collisions.is_empty(),
+        "no collision after the clone"
+    );
+}
+
+#[test]
 fn a_reset_state_has_the_future_of_a_fresh_one_bit_for_bit() {
     let robot = Robot::garcia();
     let m = compiled(&robot, &wall_env(0.8));

@@ -121,9 +121,9 @@ class VectorPathFollowEnv(VectorEnv):
     ``VectorPathFollowEnv(num_envs=8, scenario=None, model="dynamic", action="twist",
     lookahead=(0.25, 0.5, 1.0), off_path_limit=0.5, weights=None, randomize=None,
     num_threads=None, seed=None, teacher=False)``: ``scenario`` is a path or a
-    ``Scenario`` (default: the paper's); ``num_threads`` the size of its thread pool
-    (default: one per core); ``seed`` the draws' seed until ``reset(seed=…)`` (default the
-    scenario's); ``teacher=True`` runs the scenario's own law alongside, whose normalised
+    ``Scenario`` (default: the paper's); ``num_threads`` the threads that step it, the
+    caller's among them (default: one per core); ``seed`` the draws' seed until
+    ``reset(seed=…)`` (default the scenario's); ``teacher=True`` runs the scenario's own law alongside, whose normalised
     commands ``law_actions()`` gives (for baselines and imitation).
 
     ``info`` holds arrays of length N: ``episode_index`` (each sub-env's episode number;

@@ -1,8 +1,8 @@
 //! The native vector environment behind `garcia_twin.gym`: N episodes of the
-//! path-following task (`garcia_twin::sim::path_follow`) stepped in Rust on a
-//! rayon pool with the GIL released, actions read from and results written
-//! into numpy arrays, with Gymnasium's NEXT_STEP autoreset and per-episode
-//! randomisation of registry keys.
+//! path-following task (`garcia_twin::sim::path_follow`) stepped in Rust on
+//! several threads with the GIL released, actions read from and results
+//! written into numpy arrays, with Gymnasium's NEXT_STEP autoreset and
+//! per-episode randomisation of registry keys.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -20,11 +20,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
-use rayon::prelude::*;
 
 use crate::document::Document;
 use crate::scenario::PyScenario;
-use crate::stepping::{Episode, stepping_rate};
+use crate::stepping::{Episode, EpisodeStart, stepping_rate};
+use crate::team::Team;
 
 /// One randomised key: drawn uniformly from [lo, hi] every episode.
 #[derive(Debug, Clone)]
@@ -81,10 +81,45 @@ enum EnvError {
     Sim(Arc<Scenario>, SimError),
 }
 
+/// Where every episode of one compiled scenario starts: the plant and the
+/// shaper, the task's closest points and the teacher's first state. Built
+/// once per compiled scenario (once in all without randomisation) and copied
+/// at each reset, so that a reset costs a copy and not a world build and two
+/// global closest-point searches.
+struct Start {
+    sc: Arc<Scenario>,
+    episode: EpisodeStart,
+    task: PathFollow,
+    teacher: Option<Teacher>,
+}
+
+impl Start {
+    fn new(sc: Arc<Scenario>, sh: &Shared) -> Result<Self, EnvError> {
+        let episode = EpisodeStart::new(&sc, sh.model).map_err(|e| EnvError::Sim(sc.clone(), e))?;
+        let task = PathFollow::new(&sc, sh.config.clone(), 1.0 / sh.rate_hz);
+        let teacher = sh.teacher.then(|| {
+            let law = sc.law();
+            Teacher {
+                law,
+                state: law.initial_state(sc.path.as_ref(), sc.initial_pose, sc.initial_state),
+                held: None,
+            }
+        });
+        Ok(Self {
+            sc,
+            episode,
+            task,
+            teacher,
+        })
+    }
+}
+
 /// What every sub-environment shares: the task, the base scenario and the
 /// randomisation.
 struct Shared {
     base: Arc<Scenario>,
+    /// The base scenario's start, when no key is randomised.
+    base_start: Option<Arc<Start>>,
     doc: Document,
     draws: Vec<Draw>,
     model: Model,
@@ -153,13 +188,18 @@ struct Sub {
 
 impl Sub {
     fn new(sh: &Shared, index: u64, obs: &mut [f64]) -> Result<Self, EnvError> {
-        let sc = sh.base.clone();
-        let ep = Episode::start(&sc, sh.model, sh.rate_hz, 0, false)
-            .map_err(|e| EnvError::Sim(sc.clone(), e))?;
+        let start = match &sh.base_start {
+            Some(s) => s.clone(),
+            None => Arc::new(Start::new(sh.base.clone(), sh)?),
+        };
+        let ep = start
+            .episode
+            .begin(&start.sc, sh.rate_hz, 0, false)
+            .map_err(|e| EnvError::Sim(start.sc.clone(), e))?;
         let mut s = Self {
             index,
-            task: PathFollow::new(&sc, sh.config.clone(), 1.0 / sh.rate_hz),
-            sc,
+            task: start.task.clone(),
+            sc: start.sc.clone(),
             ep,
             wheels_cmd: [0.0; 2],
             episode: 0,
@@ -185,24 +225,23 @@ impl Sub {
         let mut rng = episode_rng(sh.seed, self.index, self.next_episode);
         let sensor_seed = rng.next_u64();
         self.drawn = sh.draws.iter().map(|d| d.draw(&mut rng)).collect();
-        self.sc = if sh.draws.is_empty() {
-            sh.base.clone()
-        } else {
-            Arc::new(compile_drawn(&sh.doc, &sh.draws, &self.drawn).map_err(EnvError::Config)?)
-        };
-        let sc = self.sc.clone();
-        self.ep = Episode::start(&sc, sh.model, sh.rate_hz, sensor_seed, sh.keep_trace)
-            .map_err(|e| EnvError::Sim(sc.clone(), e))?;
-        self.task = PathFollow::new(&sc, sh.config.clone(), 1.0 / sh.rate_hz);
-        self.wheels_cmd = [0.0; 2];
-        self.teacher = sh.teacher.then(|| {
-            let law = sc.law();
-            Teacher {
-                law,
-                state: law.initial_state(sc.path.as_ref(), sc.initial_pose, sc.initial_state),
-                held: None,
+        let start = match &sh.base_start {
+            Some(s) => s.clone(),
+            None => {
+                let sc =
+                    compile_drawn(&sh.doc, &sh.draws, &self.drawn).map_err(EnvError::Config)?;
+                Arc::new(Start::new(Arc::new(sc), sh)?)
             }
-        });
+        };
+        let sc = start.sc.clone();
+        self.ep = start
+            .episode
+            .begin(&sc, sh.rate_hz, sensor_seed, sh.keep_trace)
+            .map_err(|e| EnvError::Sim(sc.clone(), e))?;
+        self.task = start.task.clone();
+        self.wheels_cmd = [0.0; 2];
+        self.teacher = start.teacher;
+        self.sc = sc;
         self.episode = self.next_episode;
         self.next_episode += 1;
         self.done = false;
@@ -210,7 +249,7 @@ impl Sub {
         (self.clipped, self.progress) = (false, 0.0);
         self.at_update(obs);
         self.cross_track = garcia_twin::sim::path_follow::path_frame_errors(
-            sc.path.as_ref(),
+            self.sc.path.as_ref(),
             self.task.theta_true(),
             self.ep.plant.as_plant().pose(),
         )[1];
@@ -319,13 +358,125 @@ impl Sub {
     }
 }
 
+/// The threads that step the sub-environments: a [`Team`] of the calling
+/// thread and `threads − 1` workers. Each member has a home block of the
+/// sub-environments, the same at every call, which it takes from the front;
+/// a member done with its own block takes the others' from their backs.
+///
+/// Why home blocks: a sub-environment then mostly frees on the thread it
+/// allocated on (glibc's arenas are per thread) and finds its state in that
+/// core's cache; taking from the others' backs balances the episodes that
+/// reset at a step and a worker that starts late. Results do not depend on
+/// which thread ran what: every sub-environment steps on its own state from
+/// its own keyed random stream.
+struct Workers {
+    team: Team,
+}
+
+/// The untaken part `[front, back)` of a block, both ends in one word so
+/// that the owner (front) and the thieves (back) take each item once.
+struct Block(std::sync::atomic::AtomicU64);
+
+impl Block {
+    fn new(front: usize, back: usize) -> Self {
+        Self(std::sync::atomic::AtomicU64::new(
+            ((back as u64) << 32) | front as u64,
+        ))
+    }
+
+    /// The next item from the front (`true`) or the back, if any is left.
+    fn take(&self, front: bool) -> Option<usize> {
+        use std::sync::atomic::Ordering::{AcqRel, Acquire};
+        let mut v = self.0.load(Acquire);
+        // Each failed exchange means another thread took an item: at most
+        // as many retries as the block has items.
+        loop {
+            let (f, b) = (v & 0xFFFF_FFFF, v >> 32);
+            if f >= b {
+                return None;
+            }
+            let (next, item) = if front {
+                ((b << 32) | (f + 1), f)
+            } else {
+                (((b - 1) << 32) | f, b - 1)
+            };
+            match self.0.compare_exchange_weak(v, next, AcqRel, Acquire) {
+                Ok(_) => return Some(item as usize),
+                Err(now) => v = now,
+            }
+        }
+    }
+}
+
+impl Workers {
+    fn new(threads: usize) -> PyResult<Self> {
+        if threads == 0 || threads > 1024 {
+            return Err(PyValueError::new_err(format!(
+                "`num_threads`: must be a whole number between 1 and 1024, got {threads}"
+            )));
+        }
+        let team = Team::new(threads)
+            .map_err(|e| PyOSError::new_err(format!("cannot start {threads} threads: {e}")))?;
+        Ok(Self { team })
+    }
+
+    /// `f` of every item, in order.
+    fn map<I: Send, R: Send>(&self, items: Vec<I>, f: impl Fn(I) -> R + Sync) -> Vec<R> {
+        use std::sync::Mutex;
+        let n = items.len();
+        let blocks = self.team.size().min(n);
+        if blocks <= 1 {
+            return items.into_iter().map(f).collect();
+        }
+        let items: Vec<Mutex<Option<I>>> = items.into_iter().map(|i| Mutex::new(Some(i))).collect();
+        let out: Vec<Mutex<Option<R>>> = (0..n).map(|_| Mutex::new(None)).collect();
+        // Blocks of ⌈n/blocks⌉ or ⌊n/blocks⌋ items, in order.
+        let mut start = 0;
+        let cursors: Vec<Block> = (0..blocks)
+            .map(|b| {
+                let len = n / blocks + usize::from(b < n % blocks);
+                start += len;
+                Block::new(start - len, start)
+            })
+            .collect();
+        let run = |i: usize| {
+            let item = items[i].lock().unwrap_or_else(|e| e.into_inner()).take();
+            if let Some(item) = item {
+                *out[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(f(item));
+            }
+        };
+        let work = |home: usize| {
+            while let Some(i) = cursors[home].take(true) {
+                run(i);
+            }
+            for d in 1..blocks {
+                while let Some(i) = cursors[(home + d) % blocks].take(false) {
+                    run(i);
+                }
+            }
+        };
+        self.team.run(&|member| {
+            if member < blocks {
+                work(member)
+            }
+        });
+        out.into_iter()
+            .map(|r| {
+                r.into_inner()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .expect("every item was taken once and run")
+            })
+            .collect()
+    }
+}
+
 /// N path-following episodes stepped together in Rust (the engine of
 /// `garcia_twin.gym.VectorPathFollowEnv`; use that class).
 #[pyclass(name = "VecPathFollow", module = "garcia_twin._native")]
 pub struct PyVecPathFollow {
     sh: Shared,
     subs: Vec<Sub>,
-    pool: rayon::ThreadPool,
+    workers: Workers,
     obs_len: usize,
 }
 
@@ -488,18 +639,12 @@ impl PyVecPathFollow {
                 ))
             })?;
         }
-        let threads = num_threads.unwrap_or_else(|| rayon::current_num_threads().max(1));
-        if threads == 0 || threads > 1024 {
-            return Err(PyValueError::new_err(format!(
-                "`num_threads`: must be a whole number between 1 and 1024, got {threads}"
-            )));
-        }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| PyOSError::new_err(format!("cannot start {threads} threads: {e}")))?;
-        let sh = Shared {
+        let threads = num_threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let workers = Workers::new(threads)?;
+        let mut sh = Shared {
             seed: seed.unwrap_or(base.seed),
+            base_start: None,
             base,
             doc: scenario.doc.clone(),
             draws,
@@ -509,26 +654,29 @@ impl PyVecPathFollow {
             keep_trace,
             teacher,
         };
+        if sh.draws.is_empty() {
+            let start = Start::new(sh.base.clone(), &sh).map_err(|e| to_py_err(py, e))?;
+            sh.base_start = Some(Arc::new(start));
+        }
         let obs_len = sh.config.obs_len();
+        // Each sub-environment is built on the thread that will step it.
         let subs = py.detach(|| {
-            pool.install(|| {
-                (0..num_envs as u64)
-                    .into_par_iter()
-                    .map(|i| {
-                        let mut o = vec![0.0; obs_len];
-                        let mut s = Sub::new(&sh, i, &mut o)?;
-                        // Construction is not an episode: reset() starts episode 0.
-                        s.next_episode = 0;
-                        Ok(s)
-                    })
-                    .collect::<Result<Vec<_>, EnvError>>()
-            })
+            workers
+                .map((0..num_envs as u64).collect(), |i| {
+                    let mut o = vec![0.0; obs_len];
+                    let mut s = Sub::new(&sh, i, &mut o)?;
+                    // Construction is not an episode: reset() starts episode 0.
+                    s.next_episode = 0;
+                    Ok(s)
+                })
+                .into_iter()
+                .collect::<Result<Vec<_>, EnvError>>()
         });
         let subs = subs.map_err(|e| to_py_err(py, e))?;
         Ok(Self {
             sh,
             subs,
-            pool,
+            workers,
             obs_len,
         })
     }
@@ -553,15 +701,9 @@ impl PyVecPathFollow {
         let out = obs
             .as_slice_mut()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (sh, subs, pool, k) = (&self.sh, &mut self.subs, &self.pool, self.obs_len);
-        let results = py.detach(|| {
-            pool.install(|| {
-                subs.par_iter_mut()
-                    .zip(out.par_chunks_mut(k))
-                    .map(|(s, o)| s.reset(sh, o))
-                    .collect::<Vec<_>>()
-            })
-        });
+        let (sh, subs, workers, k) = (&self.sh, &mut self.subs, &self.workers, self.obs_len);
+        let items = subs.iter_mut().zip(out.chunks_mut(k)).collect();
+        let results = py.detach(|| workers.map(items, |(s, o)| s.reset(sh, o)));
         first_error(py, results)
     }
 
@@ -587,15 +729,13 @@ impl PyVecPathFollow {
         let out = obs
             .as_slice_mut()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (sh, subs, pool, k) = (&self.sh, &mut self.subs, &self.pool, self.obs_len);
+        let (sh, subs, workers, k) = (&self.sh, &mut self.subs, &self.workers, self.obs_len);
+        let items = subs.iter_mut().zip(out.chunks_mut(k)).zip(m).collect();
         let results = py.detach(|| {
-            pool.install(|| {
-                subs.par_iter_mut()
-                    .zip(out.par_chunks_mut(k))
-                    .zip(m.par_iter())
-                    .map(|((s, o), &on)| if on { s.reset(sh, o) } else { Ok(()) })
-                    .collect::<Vec<_>>()
-            })
+            workers.map(
+                items,
+                |((s, o), on)| if on { s.reset(sh, o) } else { Ok(()) },
+            )
         });
         first_error(py, results)
     }
@@ -635,16 +775,9 @@ impl PyVecPathFollow {
         let out = obs
             .as_slice_mut()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (sh, subs, pool, k) = (&self.sh, &mut self.subs, &self.pool, self.obs_len);
-        let results = py.detach(|| {
-            pool.install(|| {
-                subs.par_iter_mut()
-                    .zip(out.par_chunks_mut(k))
-                    .zip(acts.par_iter())
-                    .map(|((s, o), a)| s.step(sh, *a, o))
-                    .collect::<Vec<_>>()
-            })
-        });
+        let (sh, subs, workers, k) = (&self.sh, &mut self.subs, &self.workers, self.obs_len);
+        let items = subs.iter_mut().zip(out.chunks_mut(k)).zip(acts).collect();
+        let results = py.detach(|| workers.map(items, |((s, o), a)| s.step(sh, a, o)));
         first_error(py, results)
     }
 
@@ -768,10 +901,10 @@ impl PyVecPathFollow {
         self.subs.len()
     }
 
-    /// Threads of the pool.
+    /// Threads that step the sub-environments (the caller's among them).
     #[getter]
     fn num_threads(&self) -> usize {
-        self.pool.current_num_threads()
+        self.workers.team.size()
     }
 
     /// The control period T [s] (one step).
@@ -847,7 +980,7 @@ impl PyVecPathFollow {
             self.sh.base.name,
             self.subs.len(),
             self.sh.model.name(),
-            self.pool.current_num_threads()
+            self.workers.team.size()
         )
     }
 }

@@ -14,6 +14,7 @@ mod env;
 mod run;
 mod scenario;
 mod stepping;
+mod team;
 
 pyo3::create_exception!(
     _native,

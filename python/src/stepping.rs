@@ -27,26 +27,48 @@ pub(crate) struct Episode {
     pub(crate) failed: Option<SimError>,
 }
 
-impl Episode {
-    /// A run of `sc` on `model` at its start, standing at its first update.
-    pub(crate) fn start(
+/// What every episode of one compiled scenario starts from: the plant at the
+/// initial pose and at rest, and the shaper's first closest point. Building
+/// them costs a twin's world and a global closest-point search (about a
+/// millisecond each, most of a short episode's reset), and neither depends on
+/// the sensor's seed, so a reset copies them instead, as MuJoCo's
+/// `mj_resetData` copies the model's initial state.
+#[derive(Clone)]
+pub(crate) struct EpisodeStart {
+    plant: AnyPlant,
+    shaper: CommandShaper,
+}
+
+impl EpisodeStart {
+    /// The start of every run of `sc` on `model`.
+    pub(crate) fn new(sc: &Scenario, model: Model) -> Result<Self, SimError> {
+        Ok(Self {
+            plant: AnyPlant::new(sc, model)?,
+            shaper: CommandShaper::new(sc),
+        })
+    }
+
+    /// A run from this start with the sensor seeded by `seed`, standing at
+    /// its first update: the same episode, bit for bit, as building the
+    /// plant and the shaper anew.
+    pub(crate) fn begin(
+        &self,
         sc: &Scenario,
-        model: Model,
         rate_hz: f64,
         seed: u64,
         keep_trace: bool,
-    ) -> Result<Self, SimError> {
-        let plant = AnyPlant::new(sc, model)?;
+    ) -> Result<Episode, SimError> {
+        let plant = self.plant.clone();
         let mut state = LoopState::start(sc, rate_hz, seed, None)?;
         let mut trace = Trace::default();
         if !keep_trace {
             trace.samples.shrink_to(0);
         }
         state.measure(plant.as_plant())?;
-        let mut ep = Self {
+        let mut ep = Episode {
             plant,
             state,
-            shaper: CommandShaper::new(sc),
+            shaper: self.shaper,
             trace,
             failed: None,
         };
@@ -59,7 +81,9 @@ impl Episode {
         }
         Ok(ep)
     }
+}
 
+impl Episode {
     /// Apply `out` at this update and run to the next one; `Ok(false)` at
     /// the run's end.
     pub(crate) fn step(
@@ -115,6 +139,7 @@ pub struct PySim {
     model: Model,
     rate_hz: f64,
     seed: u64,
+    start: EpisodeStart,
     ep: Episode,
 }
 
@@ -168,13 +193,17 @@ impl PySim {
         let sc = scenario.model();
         let rate_hz = stepping_rate(&sc)?;
         let seed = seed.unwrap_or(sc.seed);
-        let ep = Episode::start(&sc, model, rate_hz, seed, true)
+        let start =
+            EpisodeStart::new(&sc, model).map_err(|e| simulation_error(py, &sc, &e, None))?;
+        let ep = start
+            .begin(&sc, rate_hz, seed, true)
             .map_err(|e| simulation_error(py, &sc, &e, None))?;
         Ok(Self {
             sc,
             model,
             rate_hz,
             seed,
+            start,
             ep,
         })
     }
@@ -186,7 +215,9 @@ impl PySim {
         if let Some(s) = seed {
             self.seed = s;
         }
-        self.ep = Episode::start(&self.sc, self.model, self.rate_hz, self.seed, true)
+        self.ep = self
+            .start
+            .begin(&self.sc, self.rate_hz, self.seed, true)
             .map_err(|e| simulation_error(py, &self.sc, &e, None))?;
         self.observation(py)
     }

@@ -87,6 +87,36 @@ def test_same_seed_same_results_on_one_and_two_threads():
     assert np.all((d1 >= 0.3) & (d1 <= 0.9))
 
 
+def test_a_reset_from_the_copied_start_is_a_fresh_episode():
+    # Without randomisation every episode starts from one start state built
+    # once and copied; a "randomised" key drawn from a one-point range makes
+    # the env compile the scenario and build the twin anew at every episode.
+    # Both must give the same episodes bit for bit, on the dynamic plant, over
+    # several autoresets, on two threads (each thread's copies reuse the
+    # physics workspaces of the episodes it dropped). With sensor noise, so
+    # that each episode's own seed shows.
+    sc = paper(**{"duration": 0.3, "sensor.noise_xy": 0.01, "sensor.noise_psi": 0.02})
+    mu = sc.get("physics.friction")
+    rng = np.random.default_rng(3)
+    acts = rng.uniform(-1, 1, (120, 4, 2)) * [0.6, 0.5] + [0.3, 0]
+
+    def rollout(**kw):
+        env = VectorPathFollowEnv(4, sc, num_threads=2, seed=7, **kw)
+        out = [env.reset(seed=7)[0]]
+        ends = 0
+        for a in acts:
+            obs, r, term, trunc, info = env.step(a)
+            out.append(np.concatenate([obs, r[:, None], env.native.poses()], axis=1))
+            ends += int(term.sum() + trunc.sum())
+        return out, ends, info["episode_index"]
+
+    copied, ends, episodes = rollout()
+    built, _, _ = rollout(randomize={"physics.friction": (mu, mu)})
+    assert ends >= 8 and min(episodes) >= 2
+    for k, (a, b) in enumerate(zip(copied, built)):
+        assert np.array_equal(a, b), f"step {k}"
+
+
 def test_autoreset_follows_next_step():
     # 1 m off the figure eight's start: past the 0.5 m limit, terminated at once.
     env = VectorPathFollowEnv(2, paper(**{"initial.x": 1.6}), seed=0)

@@ -39,7 +39,7 @@ impl Clone for RapierWorld {
         let world = PhysicsWorld {
             gravity: w.gravity,
             integration_parameters: w.integration_parameters,
-            physics_pipeline: primed_pipeline(w.integration_parameters),
+            physics_pipeline: pipeline_for_clone(w.integration_parameters),
             collision_pipeline: CollisionPipeline::new(),
             islands: w.islands.clone(),
             broad_phase: w.broad_phase.clone(),
@@ -156,6 +156,47 @@ impl WorldTemplate {
             chassis_collider,
         })
     }
+}
+
+/// A dropped world's pipeline is kept for the next clone on the same thread
+/// (see [`pipeline_for_clone`]).
+impl Drop for RapierWorld {
+    fn drop(&mut self) {
+        let pipeline = std::mem::take(&mut self.world.physics_pipeline);
+        // At a thread's exit the pool may be gone already: then it is dropped.
+        let _ = SPARE_PIPELINES.try_with(|spare| {
+            let mut spare = spare.borrow_mut();
+            if spare.len() < SPARE_PIPELINES_KEPT {
+                spare.push(pipeline);
+            }
+        });
+    }
+}
+
+thread_local! {
+    /// Pipelines of worlds dropped on this thread, primed and empty of
+    /// joints, waiting for a clone.
+    static SPARE_PIPELINES: std::cell::RefCell<Vec<PhysicsPipeline>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Pipelines kept per thread: a reset drops one world and clones another, so
+/// one is enough; a few cover snapshots held side by side.
+const SPARE_PIPELINES_KEPT: usize = 4;
+
+/// A pipeline for a clone: a dropped world's if this thread has one, else a
+/// newly primed one ([`primed_pipeline`]). Priming costs about 0.3 ms (65
+/// bodies and joints inserted, stepped and removed), most of an episode
+/// reset that copies a start state. A used pipeline serves as well as a new
+/// one: its buffers keep their capacity, and every twin world is empty of
+/// joints, so the joint selection it holds is the empty one a primed
+/// pipeline holds (test `a_clone_with_a_used_pipeline_has_the_same_future`).
+fn pipeline_for_clone(params: IntegrationParameters) -> PhysicsPipeline {
+    SPARE_PIPELINES
+        .try_with(|spare| spare.borrow_mut().pop())
+        .ok()
+        .flatten()
+        .unwrap_or_else(|| primed_pipeline(params))
 }
 
 impl RapierWorld {
