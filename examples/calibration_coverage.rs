@@ -16,7 +16,11 @@
 //! scenarios/calibration/), `--duration S` (17.25: half the square),
 //! `--difference gear_efficiency|com_z|slip_tyre|none` (gear_efficiency),
 //! `--seed S` (1), and the fit's `--horizon S` (1.5), `--max-iters N` (0),
-//! `--gauss-newton-iters N` (4).
+//! `--gauss-newton-iters N` (4) and `--consider KEY=STD,…|none|auto`
+//! (auto: with `--difference gear_efficiency`, the gearbox efficiency with
+//! the RMS error of the asset's value over the robots, η₀ √E[(1 − k)²] for
+//! the factor k uniform on [0.75, 0.9], 0.126 for the asset's 0.7; none
+//! otherwise).
 //!
 //! It also times the jackknife alone on a Jacobian the size of a 60 s log's
 //! (the bench case: 21,600 residuals, 4 parameters, 20 segments).
@@ -29,11 +33,14 @@ use garcia_twin::io::run_log::{Log, run_rows};
 use garcia_twin::sim::plant::twin::ContactModel;
 use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::{self, Model, RunOptions, Trace};
-use garcia_twin::studies::calibrate::{self, Options, parse_keys};
+use garcia_twin::studies::calibrate::{self, Options, parse_consider, parse_keys};
 use garcia_twin::studies::replay::ReplayModel;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, Normal, Uniform};
+
+/// The gearbox efficiency of a robot over the asset's, drawn uniformly.
+const GEAR_FACTOR: (f64, f64) = (0.75, 0.9);
 
 /// The keys fitted, in the report's order.
 const KEYS: [&str; 4] = [
@@ -50,6 +57,7 @@ struct Args {
     seed: u64,
     opts: Options,
     duration: Option<f64>,
+    consider: String,
 }
 
 fn args() -> Result<Args> {
@@ -70,6 +78,7 @@ fn args() -> Result<Args> {
             ..Options::default()
         },
         duration: Some(17.25),
+        consider: "auto".into(),
     };
     let mut it = std::env::args().skip(1);
     // Each option takes one value: the loop ends with the arguments.
@@ -86,6 +95,7 @@ fn args() -> Result<Args> {
                     .with_context(|| format!("--robots: a whole number ≥ 1, got {value}"))?
             }
             "--schedule" => a.schedule = value,
+            "--consider" => a.consider = value,
             "--difference" => a.difference = value,
             "--seed" => {
                 a.seed = value
@@ -120,7 +130,7 @@ fn args() -> Result<Args> {
             }
             _ => bail!(
                 "unknown option `{flag}` (--robots, --schedule, --difference, --seed, \
-                 --max-iters, --gauss-newton-iters, --horizon, --duration)"
+                 --max-iters, --gauss-newton-iters, --horizon, --duration, --consider)"
             ),
         }
     }
@@ -133,8 +143,19 @@ fn args() -> Result<Args> {
     Ok(a)
 }
 
-/// One key's result on one robot: (fitted − truth, std, std_noise_only).
-type Row = (f64, Option<f64>, Option<f64>);
+/// One key's result on one robot: (fitted − truth, std, std_noise_only,
+/// the jackknife's part of std alone).
+type Row = (f64, Option<f64>, Option<f64>, Option<f64>);
+
+/// The jackknife's part of a fitted parameter's std: std without the
+/// considered keys' share.
+fn jackknife_only(p: &calibrate::Fitted) -> Option<f64> {
+    let s = p.std?;
+    Some(
+        p.std_consider
+            .map_or(s, |c| (s * s - c * c).max(0.0).sqrt()),
+    )
+}
 
 /// One robot's result: per key (fitted − truth, std, std_noise_only), and
 /// the same for the effective resistance R η₀/η (the gearbox difference).
@@ -152,6 +173,25 @@ fn main() -> Result<()> {
     let nominal = Scenario::load(&file).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
     let start = ReplayModel::from_scenario(&nominal);
     let keys = parse_keys(&[KEYS.join(",")]).map_err(anyhow::Error::msg)?;
+    let mut fit_opts = a.opts.clone();
+    let consider = match (a.consider.as_str(), a.difference.as_str()) {
+        ("auto", "gear_efficiency") => {
+            // E[(1 − k)²] = (E[1 − k])² + Var k for k ~ U(lo, hi).
+            let (lo, hi) = GEAR_FACTOR;
+            let mean = 1.0 - 0.5 * (lo + hi);
+            let rms = (mean * mean + (hi - lo).powi(2) / 12.0).sqrt();
+            format!(
+                "motor.gear_efficiency={:.3}",
+                nominal.robot.motor.gear_efficiency * rms
+            )
+        }
+        ("auto", _) => "none".to_string(),
+        (c, _) => c.to_string(),
+    };
+    if consider != "none" {
+        fit_opts.consider = parse_consider(std::slice::from_ref(&consider), &keys)
+            .map_err(|e| anyhow::anyhow!("--consider: {e}"))?;
+    }
     {
         // The estimate's own cost: no replay, linear algebra on the Jacobian.
         let (m, n, g) = (21_600, 4, 20);
@@ -193,7 +233,9 @@ fn main() -> Result<()> {
             "com_z" => r.inertia.com_z += Uniform::new(0.01, 0.04).expect("range").sample(&mut rng),
             // A gearbox 10 to 25 % less efficient than the asset's.
             "gear_efficiency" => {
-                let k = Uniform::new(0.75, 0.9).expect("range").sample(&mut rng);
+                let k = Uniform::new(GEAR_FACTOR.0, GEAR_FACTOR.1)
+                    .expect("range")
+                    .sample(&mut rng);
                 r.motor.gear_efficiency *= k;
                 effective_r = Some(r.motor.resistance / k);
             }
@@ -217,16 +259,17 @@ fn main() -> Result<()> {
         sim::run(&hidden, Model::Dynamic, opts, &mut tr)
             .map_err(|e| anyhow::anyhow!("robot {i}: {e}"))?;
         let log = Log::from_rows(&file, &run_rows(&hidden, &tr.samples));
-        let (cal, _) = calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, a.opts)?;
+        let (cal, _) =
+            calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, fit_opts.clone())?;
         let rows = cal
             .parameters
             .iter()
             .zip(&truth)
-            .map(|(p, t)| (p.fitted - t, p.std, p.std_noise_only))
+            .map(|(p, t)| (p.fitted - t, p.std, p.std_noise_only, jackknife_only(p)))
             .collect();
         let effective = effective_r.map(|t| {
             let p = &cal.parameters[3];
-            (p.fitted - t, p.std, p.std_noise_only)
+            (p.fitted - t, p.std, p.std_noise_only, jackknife_only(p))
         });
         let after_over_floor = cal
             .noise_floor_m
@@ -262,7 +305,7 @@ fn main() -> Result<()> {
 
     println!(
         "{} robots, schedule `{}`{}, unmodelled difference `{}`, seed {}, 1 mm noise; \
-         fitted: {}; horizon {} s, {} Nelder–Mead + {} Gauss–Newton iterations\n",
+         fitted: {}; considered: {}; horizon {} s, {} Nelder–Mead + {} Gauss–Newton iterations\n",
         a.robots,
         a.schedule,
         a.duration
@@ -270,14 +313,15 @@ fn main() -> Result<()> {
         a.difference,
         a.seed,
         KEYS.join(", "),
+        consider,
         a.opts.horizon,
         a.opts.max_iters,
         a.opts.gauss_newton_iters
     );
     println!(
-        "| key | robots | coverage (std) | coverage (std_noise_only) | median abs(error)/std | median abs(error)/std_noise_only |"
+        "| key | robots | coverage (std) | coverage (jackknife only) | coverage (std_noise_only) | median abs(error)/std | median abs(error)/std_noise_only |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     let rows: Vec<(String, Vec<Row>)> = KEYS
         .iter()
         .enumerate()
@@ -290,9 +334,12 @@ fn main() -> Result<()> {
         )
         .collect();
     for (key, row) in &rows {
-        let (mut cov, mut cov0) = (0usize, 0usize);
+        let (mut cov, mut cov0, mut cov_jk) = (0usize, 0usize, 0usize);
         let (mut z, mut z0) = (Vec::new(), Vec::new());
-        for &(e, s, s0) in row {
+        for &(e, s, s0, sj) in row {
+            if let Some(sj) = sj {
+                cov_jk += usize::from(e.abs() <= 1.96 * sj);
+            }
             if let Some(s) = s {
                 cov += usize::from(e.abs() <= 1.96 * s);
                 z.push(e.abs() / s);
@@ -304,9 +351,10 @@ fn main() -> Result<()> {
         }
         let n = fits.len() as f64;
         println!(
-            "| {key} | {} | {:.0} % | {:.0} % | {:.2} | {:.2} |",
+            "| {key} | {} | {:.0} % | {:.0} % | {:.0} % | {:.2} | {:.2} |",
             fits.len(),
             100.0 * cov as f64 / n,
+            100.0 * cov_jk as f64 / n,
             100.0 * cov0 as f64 / n,
             median(&mut z),
             median(&mut z0)

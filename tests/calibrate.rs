@@ -280,7 +280,8 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
             .build()
             .unwrap()
             .install(|| {
-                calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts).unwrap()
+                calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts.clone())
+                    .unwrap()
             })
     };
     let (a, ma) = fit(1);
@@ -428,6 +429,103 @@ fn an_unmodelled_gearbox_widens_the_error_bars_to_cover_the_truth() {
         "{report}"
     );
     println!("{report}");
+}
+
+#[test]
+fn a_considered_gearbox_carries_the_bias_no_segment_shows() {
+    // A gearbox 25 % less efficient than the asset's: the wheel torque goes
+    // as η/R, so the fitted resistance is biased upward alike in every
+    // segment, which the jackknife (the spread between segments) does not
+    // measure. Considering the efficiency at the asset's value with
+    // σ = 0.126 (its RMS error in the coverage study) must widen the
+    // resistance's ± to hold the truth, and leave the separation's, which
+    // the gearbox does not move, as it was.
+    // The coverage study's setting: the first half of the UMBmark square,
+    // 1 mm of noise, 1.5 s segments.
+    let mut sc = Scenario::load(&root().join("scenarios/calibration/umbmark_ccw.toml")).unwrap();
+    sc.duration = 17.25;
+    sc.sensor.noise_xy = 0.001;
+    sc.robot.motor.resistance = 4.4;
+    sc.robot.motor.gear_efficiency *= 0.75;
+    let log = twin_log(&sc, 5);
+    let start = ReplayModel::from_scenario(
+        &replay::default_scenario(&root().join("assets/garcia.toml")).unwrap(),
+    );
+    let keys = parse_keys(&["wheel_separation,motor.resistance".into()]).unwrap();
+    let opts = Options {
+        horizon: 1.5,
+        max_iters: 0,
+        gauss_newton_iters: 4,
+        ..Options::default()
+    };
+    let fit = |consider: &str| {
+        let mut o = opts.clone();
+        o.consider = calibrate::parse_consider(&[consider.into()], &keys).unwrap();
+        calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, o)
+            .unwrap()
+            .0
+    };
+    let (plain, considered) = (fit(""), fit("motor.gear_efficiency=0.126"));
+    let report = considered.human();
+    let [sep0, r0] = [&plain.parameters[0], &plain.parameters[1]];
+    let [sep, r] = [&considered.parameters[0], &considered.parameters[1]];
+    // The same fit; only the ± differ.
+    assert_eq!((sep0.fitted, r0.fitted), (sep.fitted, r.fitted));
+    assert!(r0.std_consider.is_none() && plain.considered.is_empty());
+    let (err, s0, s) = ((r.fitted - 4.4).abs(), r0.std.unwrap(), r.std.unwrap());
+    // Biased upward by the gearbox, by more than the jackknife's own std.
+    assert!(
+        r.fitted > 4.4 && err > s0,
+        "R {} ± {s0}\n{report}",
+        r.fitted
+    );
+    assert!(err <= 1.96 * s, "error {err} vs ± {s}\n{report}");
+    // The gearbox dominates R's ± and leaves the separation's alone.
+    let share = |p: &calibrate::Fitted| (p.std_consider.unwrap() / p.std.unwrap()).powi(2);
+    assert!(
+        share(r) > 0.5,
+        "R: {} of the variance considered\n{report}",
+        share(r)
+    );
+    assert!(
+        share(sep) < 0.05,
+        "B: {} of the variance considered\n{report}",
+        share(sep)
+    );
+    let (d0, d) = (sep0.std.unwrap(), sep.std.unwrap());
+    assert!(
+        d < 1.05 * d0,
+        "the separation's ± grew from {d0} to {d}\n{report}"
+    );
+    // In the report: the considered key, its value and σ, and the shares.
+    assert_eq!(considered.considered[0].key, "motor.gear_efficiency");
+    assert_eq!(considered.considered[0].value, 0.7);
+    assert!(
+        report.contains("considered (not fitted): motor.gear_efficiency = 0.7 ± 0.126")
+            && report.contains("of the variance from the considered keys")
+            && considered
+                .std_method
+                .contains("+ considered: motor.gear_efficiency ± 0.126"),
+        "{report}"
+    );
+}
+
+#[test]
+fn calibrate_refuses_a_bad_consider_list() {
+    for (consider, msg) in [
+        ("resistance=0.1", "either fitted or considered"),
+        ("gear_efficiency", "give a key and its standard deviation"),
+        ("gear_efficiency=-1", "finite number > 0"),
+        ("gear_efficiency=1e309", "finite number > 0"),
+    ] {
+        fails_with(
+            bin()
+                .arg("calibrate")
+                .arg(root().join("tests/fixtures/odom_wheels.csv"))
+                .args(["--fit", "resistance", "--consider", consider]),
+            msg,
+        );
+    }
 }
 
 #[test]

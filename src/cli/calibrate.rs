@@ -22,6 +22,12 @@ pub struct CalibrateArgs {
     /// `motor.resistance`, …) and `sensor.latency`, `physics.friction`.
     #[arg(long, required = true, value_delimiter = ',', value_name = "KEYS")]
     pub fit: Vec<String>,
+    /// Keys held at the asset's values but uncertain, each with its
+    /// standard deviation in the key's unit, comma separated
+    /// (`motor.gear_efficiency=0.1`): their uncertainty enters the fitted
+    /// parameters' ± through the fit's sensitivity to them.
+    #[arg(long, value_delimiter = ',', value_name = "KEY=STD")]
+    pub consider: Vec<String>,
     #[command(flatten)]
     pub input: LogArgs,
     /// Calibrated asset [default: out/<first log>-calibrated.toml].
@@ -56,6 +62,8 @@ pub(super) fn cmd_calibrate(a: &CalibrateArgs) -> anyhow::Result<ExitCode> {
     let stop = crate::interrupt::install();
     let params = calibrate::parse_keys(&a.fit)
         .map_err(|r| crate::error::ConfigError::new(super::CLI_FILE, "--fit", r))?;
+    let consider = calibrate::parse_consider(&a.consider, &params)
+        .map_err(|r| crate::error::ConfigError::new(super::CLI_FILE, "--consider", r))?;
     flags().positive("--horizon", a.horizon)?;
     if a.max_iters == 0 && a.gauss_newton_iters == 0 {
         anyhow::bail!(
@@ -83,6 +91,7 @@ pub(super) fn cmd_calibrate(a: &CalibrateArgs) -> anyhow::Result<ExitCode> {
         max_iters: a.max_iters,
         gauss_newton_iters: a.gauss_newton_iters,
         stop: Some(stop),
+        consider,
     };
     errln!(
         "fitting {} to {} log(s); Ctrl-C stops without writing",

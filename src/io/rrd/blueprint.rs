@@ -5,6 +5,7 @@
 //! The 2D view has its origin at `/` so that the static y-flip (a half turn about x) logged on
 //! `world` applies: Rerun's 2D views draw y downwards, the world is y-up.
 
+use super::sdk as rerun;
 use rerun::blueprint::{
     Blueprint, ContainerLike, Grid, Horizontal, Spatial2DView, Tabs, TextLogView, TimePanel,
     TimeSeriesView, Vertical,

@@ -23,8 +23,10 @@
 //! the plots under `plots/kinematic/…` and `plots/twin/…` (same relative paths as above)
 //! and `plots/deviation/position`.
 
+use self::sdk as rerun;
 mod blueprint;
 mod read_back;
+pub mod sdk;
 mod series;
 mod writer;
 

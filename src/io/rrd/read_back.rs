@@ -1,5 +1,6 @@
 //! Read an `.rrd` file back and summarise it, for tests of real runs.
 
+use super::sdk as rerun;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 

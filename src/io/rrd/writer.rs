@@ -4,6 +4,7 @@
 //! are decimated to the display rate and the trail to [`TRAIL_RATE_HZ`].
 //! Decimation buckets are computed from the integer `t_ns`, so they never drift.
 
+use super::sdk as rerun;
 use rerun::archetypes::{
     Arrows2D, Boxes2D, LineStrips2D, Points2D, Scalars, SeriesLines, Transform3D,
 };

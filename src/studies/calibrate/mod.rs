@@ -38,13 +38,13 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use crate::io::run_log::Log;
 use crate::model::geometry::{Pose, wrap_angle};
 use crate::studies::replay::{PlantKind, Prepared, ReplayModel, predict_restart};
-pub use params::{PARAMS, Param, parse_keys};
+pub use params::{Consider, PARAMS, Param, parse_consider, parse_keys};
 
 /// Default segment length of the multiple shooting \[s\].
 pub const DEFAULT_HORIZON: f64 = 3.0;
@@ -60,7 +60,7 @@ pub const MAX_NELDER_MEAD_ITERS: u64 = 10_000;
 pub const MAX_GAUSS_NEWTON_ITERS: u64 = 1_000;
 
 /// Knobs of a calibration.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Options {
     /// Segment length \[s\].
     pub horizon: f64,
@@ -70,6 +70,9 @@ pub struct Options {
     pub gauss_newton_iters: u64,
     /// Stop flag (Ctrl-C, SIGTERM), polled at every cost evaluation.
     pub stop: Option<&'static AtomicBool>,
+    /// Unfitted keys whose values are uncertain: their standard deviations
+    /// enter the fitted ones' ([`uncertainty::consider`]; two more replays each).
+    pub consider: Vec<Consider>,
 }
 
 impl Default for Options {
@@ -79,6 +82,7 @@ impl Default for Options {
             max_iters: 40,
             gauss_newton_iters: 10,
             stop: None,
+            consider: Vec::new(),
         }
     }
 }
@@ -118,6 +122,9 @@ pub struct Fitted {
     /// s² (JᵀJ)⁻¹, AR(1)-inflated (`None` if singular). Too small when the
     /// replay error is above the noise floor.
     pub std_noise_only: Option<f64>,
+    /// The part of `std` that the considered keys' uncertainty gives (`std`
+    /// is the jackknife's and this in quadrature); `None` without `--consider`.
+    pub std_consider: Option<f64>,
     pub identifiable: bool,
     /// Why not, when not.
     pub reason: Option<String>,
@@ -158,15 +165,30 @@ pub struct Calibration {
     /// noise-only covariance when the jackknife cannot be formed (and why).
     pub std_method: String,
     pub parameters: Vec<Fitted>,
+    /// The unfitted keys whose uncertainty `std` includes, at the values
+    /// the fit assumed.
+    pub considered: Vec<Considered>,
     /// Correlation matrix of the fitted parameters, in their order.
     pub correlation: Vec<Vec<Option<f64>>>,
     pub not_identifiable: Vec<String>,
     pub wall_time_s: f64,
 }
 
+/// A considered key, as the report gives it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Considered {
+    pub key: String,
+    pub unit: String,
+    /// The value the fit assumed (the starting model's).
+    pub value: f64,
+    /// Its standard deviation, as given.
+    pub std: f64,
+}
+
 struct Problem<'a> {
     base: &'a ReplayModel,
     params: &'a [Param],
+    consider: &'a [Consider],
     p0: Vec<f64>,
     prepared: Vec<Prepared<'a>>,
     segments: Vec<Segment>,
@@ -453,6 +475,27 @@ pub fn calibrate(
             ),
         }
     }
+    let mut considered = Vec::with_capacity(opts.consider.len());
+    for c in &opts.consider {
+        if params.iter().any(|k| k.key == c.param.key) {
+            bail!(
+                "--consider: `{}` is fitted: a key is either fitted or considered, not both",
+                c.param.key
+            );
+        }
+        match c.param.get(start) {
+            Some(v) if v.is_finite() => considered.push(Considered {
+                key: c.param.key.into(),
+                unit: c.param.unit().into(),
+                value: v,
+                std: c.std,
+            }),
+            _ => bail!(
+                "--consider: `{}` is not set in the asset: give it a value to consider its uncertainty",
+                c.param.key
+            ),
+        }
+    }
     let prepared: Vec<Prepared<'_>> = logs.iter().map(|l| Prepared::new(l, start.conv)).collect();
     let segs = segments(&prepared, opts.horizon);
     let samples: usize = segs.iter().map(|s| s.query.len()).sum();
@@ -472,6 +515,7 @@ pub fn calibrate(
     let mut problem = Problem {
         base: start,
         params,
+        consider: &opts.consider,
         p0: p0.clone(),
         prepared,
         segments: segs,
@@ -600,6 +644,7 @@ pub fn calibrate(
             fitted: fitted[j],
             std: analysis.std[j],
             std_noise_only: analysis.std_noise_only[j],
+            std_consider: analysis.std_consider[j],
             identifiable: analysis.not_identifiable[j].is_none(),
             reason: analysis.not_identifiable[j].clone(),
             value: out_values[j],
@@ -626,6 +671,7 @@ pub fn calibrate(
             .map(|p| p.key.clone())
             .collect(),
         parameters,
+        considered,
         correlation: analysis.correlation,
         wall_time_s: t_wall.elapsed().as_secs_f64(),
     };
@@ -643,11 +689,41 @@ fn optimiser_failed(e: argmin::core::Error) -> anyhow::Error {
 struct Analysis {
     std: Vec<Option<f64>>,
     std_noise_only: Vec<Option<f64>>,
+    /// [`Fitted::std_consider`].
+    std_consider: Vec<Option<f64>>,
     /// [`Calibration::std_method`].
     method: String,
     correlation: Vec<Vec<Option<f64>>>,
     /// Per parameter: why it is not identifiable, if it is not.
     not_identifiable: Vec<Option<String>>,
+}
+
+/// ∂r/∂φ for a considered key at the fit `p` (`r0` the residuals there): a
+/// central difference over the key's finite-difference step, one-sided where
+/// a side leaves the key's hard range or its model does not run.
+fn consider_column(
+    problem: &Problem<'_>,
+    p: &[f64],
+    c: &Consider,
+    r0: &[f64],
+) -> Option<DVector<f64>> {
+    let v0 = c.param.get(problem.base)?;
+    let h = c.param.fd_step(v0);
+    let eval = |v: f64| {
+        let mut m = problem.model(p);
+        c.param.set(&mut m, v);
+        problem.residuals(&m).filter(|r| r.len() == r0.len())
+    };
+    let (lo, hi) = c.param.bounds(v0);
+    let up = (v0 + h <= hi).then(|| eval(v0 + h)).flatten();
+    let down = (v0 - h >= lo).then(|| eval(v0 - h)).flatten();
+    let col: Vec<f64> = match (down, up) {
+        (Some(a), Some(b)) => a.iter().zip(&b).map(|(a, b)| (b - a) / (2.0 * h)).collect(),
+        (None, Some(b)) => r0.iter().zip(&b).map(|(a, b)| (b - a) / h).collect(),
+        (Some(a), None) => a.iter().zip(r0).map(|(a, b)| (b - a) / h).collect(),
+        (None, None) => return None,
+    };
+    Some(DVector::from_vec(col))
 }
 
 /// Jacobian, covariance and identifiability at the optimum `p`.
@@ -819,8 +895,39 @@ fn analyse(problem: &Problem<'_>, p: &[f64]) -> Analysis {
         ),
         (None, _) => (vec![None; n], "none: the Jacobian is singular".to_string()),
     };
+    // The considered keys' share, added to `std` in quadrature.
+    let mut std = std;
+    let mut method = method;
+    let mut std_consider = vec![None; n];
+    if !problem.consider.is_empty() && cov_scaled.is_some() {
+        let columns: Option<Vec<(DVector<f64>, f64)>> = problem
+            .consider
+            .iter()
+            .map(|c| Some((consider_column(problem, p, c, &r0)?, c.std)))
+            .collect();
+        match columns.and_then(|cols| uncertainty::consider(&js, &cols)) {
+            Some(v) => {
+                for i in 0..n {
+                    let var = v[(i, i)].max(0.0) * scale[i] * scale[i];
+                    std_consider[i] = Some(var.sqrt());
+                    std[i] = std[i].map(|s: f64| (s * s + var).sqrt());
+                }
+                let names: Vec<String> = problem
+                    .consider
+                    .iter()
+                    .map(|c| format!("{} ± {}", c.param.key, crate::error::fmt_value(c.std)))
+                    .collect();
+                method += &format!(" + considered: {}", names.join(", "));
+            }
+            None => {
+                method += " (the considered keys' share could not be formed: \
+                           a replay with one of them moved failed)"
+            }
+        }
+    }
     Analysis {
         std,
+        std_consider,
         std_noise_only,
         method,
         correlation: corr,
@@ -862,6 +969,16 @@ impl Calibration {
             );
         }
         s += &format!("  ± : {}; in [ ]: noise only\n", self.std_method);
+        for c in &self.considered {
+            s += &format!(
+                "  considered (not fitted): {} = {} ± {}{}{}\n",
+                c.key,
+                crate::error::fmt_value(c.value),
+                crate::error::fmt_value(c.std),
+                if c.unit.is_empty() { "" } else { " " },
+                c.unit
+            );
+        }
         for p in &self.parameters {
             let std = p.std.map_or("—".into(), |v| format!("{v:.3e}"));
             let noise = p.std_noise_only.map_or("—".into(), |v| format!("{v:.3e}"));
@@ -869,6 +986,12 @@ impl Calibration {
                 "  {:<34} {:>12.6} → {:>12.6} ± {std} [{noise}] {}",
                 p.key, p.start, p.fitted, p.unit
             );
+            if let (Some(c), Some(all)) = (p.std_consider, p.std) {
+                s += &format!(
+                    "  ({:.0} % of the variance from the considered keys)",
+                    100.0 * (c * c) / (all * all).max(f64::MIN_POSITIVE)
+                );
+            }
             if let Some(r) = &p.reason {
                 s += &format!("  NOT IDENTIFIABLE ({r}); kept at {}", p.start);
             }
@@ -935,6 +1058,7 @@ mod tests {
         let problem = Problem {
             base: &model,
             params: &params,
+            consider: &[],
             p0: vec![model.robot.geometry.wheel_separation],
             prepared: Vec::new(),
             segments: Vec::new(),

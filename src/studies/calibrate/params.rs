@@ -76,6 +76,7 @@ pub const PARAMS: &[Param] = &[
     asset_key!("geometry.wheel_separation", geometry.wheel_separation),
     asset_key!("motor.resistance", motor.resistance),
     asset_key!("motor.torque_constant", motor.torque_constant),
+    asset_key!("motor.gear_efficiency", motor.gear_efficiency),
     Param {
         key: "motor.current_limit",
         scale: Scale::Log,
@@ -217,9 +218,84 @@ pub fn parse_keys(list: &[String]) -> Result<Vec<Param>, String> {
     Ok(out)
 }
 
+/// A key left out of the fit whose value is uncertain: a "consider"
+/// parameter (Tapley, Schutz & Born, *Statistical Orbit Determination*,
+/// 2004, §6.3). The fit assumes the value the model holds; if the truth is
+/// off by δ, the fitted parameters move by S δ, S the fit's sensitivity to
+/// it, and their covariance gains S σ² Sᵀ ([`super::uncertainty::consider`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Consider {
+    pub param: Param,
+    /// 1σ of the key's value, in its unit.
+    pub std: f64,
+}
+
+/// Parse `--consider`: comma-separated `KEY=STD`, each key as `--fit` takes
+/// it and not one of `fit`, each STD (1σ, in the key's unit) a finite
+/// number > 0.
+pub fn parse_consider(list: &[String], fit: &[Param]) -> Result<Vec<Consider>, String> {
+    let mut out: Vec<Consider> = Vec::new();
+    for raw in list.iter().flat_map(|s| s.split(',')) {
+        let item = raw.trim();
+        if item.is_empty() {
+            continue;
+        }
+        let Some((k, v)) = item.split_once('=') else {
+            return Err(format!(
+                "`{item}`: give a key and its standard deviation, as `motor.gear_efficiency=0.1`"
+            ));
+        };
+        let param = parse_keys(&[k.trim().to_string()])?[0];
+        let std: f64 = v.trim().parse().map_err(|_| {
+            format!(
+                "`{item}`: the standard deviation must be a number, got `{}`",
+                v.trim()
+            )
+        })?;
+        if !(std.is_finite() && std > 0.0) {
+            return Err(format!(
+                "`{item}`: the standard deviation must be a finite number > 0, got {}",
+                crate::error::fmt_value(std)
+            ));
+        }
+        if fit.iter().any(|p| p.key == param.key) {
+            return Err(format!(
+                "`{}` is fitted: a key is either fitted or considered, not both",
+                param.key
+            ));
+        }
+        if out.iter().any(|c| c.param.key == param.key) {
+            return Err(format!("`{}` is given twice", param.key));
+        }
+        out.push(Consider { param, std });
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn considered_keys_parse_and_bad_ones_are_named() {
+        let fit = parse_keys(&["motor.resistance".into()]).unwrap();
+        let c = parse_consider(&["gear_efficiency=0.1, inertia.mass = 0.05".into()], &fit).unwrap();
+        assert_eq!(c.len(), 2);
+        assert_eq!((c[0].param.key, c[0].std), ("motor.gear_efficiency", 0.1));
+        assert_eq!((c[1].param.key, c[1].std), ("inertia.mass", 0.05));
+        for (bad, says) in [
+            ("gear_efficiency", "give a key and its standard deviation"),
+            ("gear_efficiency=abc", "must be a number"),
+            ("gear_efficiency=-0.1", "finite number > 0"),
+            ("gear_efficiency=NaN", "finite number > 0"),
+            ("resistance=0.1", "either fitted or considered"),
+            ("mass=1,mass=2", "twice"),
+            ("nope=1", "`nope` is not a parameter"),
+        ] {
+            let e = parse_consider(&[bad.into()], &fit).unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
 
     #[test]
     fn keys_parse_dotted_or_short_and_bad_ones_are_named() {

@@ -70,6 +70,37 @@ pub fn jackknife(jac: &DMatrix<f64>, r: &[f64], clusters: &[Range<usize>]) -> Op
     v.iter().all(|x| x.is_finite()).then_some(v)
 }
 
+/// The covariance that considered parameters add to a least-squares fit
+/// (Tapley, Schutz & Born, *Statistical Orbit Determination*, 2004, §6.3).
+///
+/// `jac` (m × n) is ∂r/∂θ at the fit and each of `considered` a pair (c, σ):
+/// c (m) = ∂r/∂φ for a parameter φ held at its assumed value, σ its standard
+/// deviation. Linearised, r(θ̂ + δθ, φ + δφ) = r + J δθ + c δφ, so the fit's
+/// optimum moves by δθ = −(JᵀJ)⁻¹ Jᵀ c δφ, and an uncertain φ adds
+///
+///   V_c = Σ_φ S_φ σ_φ² S_φᵀ,   S_φ = −(JᵀJ)⁻¹ Jᵀ c_φ.
+///
+/// Why: a bias that every segment shares, where a fitted key absorbs an
+/// unmodelled effect the same way everywhere, moves no segment against
+/// another, so no spread between segments (the jackknife) shows it. A
+/// winding resistance fitted with the gearbox efficiency held at an
+/// estimate is one: the wheel's torque goes as η/R (through the motor's
+/// voltage and its back-EMF alike), so R absorbs any error of η in full.
+/// `None` if JᵀJ is singular.
+pub fn consider(jac: &DMatrix<f64>, considered: &[(DVector<f64>, f64)]) -> Option<DMatrix<f64>> {
+    let n = jac.ncols();
+    let chol = (jac.transpose() * jac).cholesky()?;
+    let mut v = DMatrix::<f64>::zeros(n, n);
+    for (c, sigma) in considered {
+        if c.len() != jac.nrows() {
+            return None;
+        }
+        let s = chol.solve(&(jac.transpose() * c)) * *sigma;
+        v += &s * s.transpose();
+    }
+    v.iter().all(|x| x.is_finite()).then_some(v)
+}
+
 /// The part of a replay error `after` (RMS position error over the segments
 /// after the fit) that the noise floor `floor` does not explain: independent
 /// noise and model error add in quadrature, √(after² − floor²), 0 below the floor.
@@ -193,6 +224,76 @@ mod tests {
     }
 
     #[test]
+    fn consider_covariance_is_the_shift_a_wrong_assumed_value_gives() {
+        // y = a + b t + φ g(t), fitted for (a, b) with φ assumed 0 while the
+        // truth is φ = δ: the refit moves by exactly the sensitivity times δ
+        // (noise-free and linear), which the considered std of σ = |δ| is.
+        let (x, _) = line(5, 20);
+        let g = DVector::from_fn(x.nrows(), |i, _| (3.0 * x[(i, 1)]).sin());
+        let truth = DVector::from_column_slice(&[1.0, 2.0]);
+        for delta in [0.3, -0.7] {
+            let y = &x * &truth + &g * delta;
+            let shift = lstsq(&x, &y) - &truth;
+            // r = y − X θ − φ g: J = −X, ∂r/∂φ = −g.
+            let v = consider(&(-&x), &[(-&g, delta.abs())]).unwrap();
+            for i in 0..2 {
+                assert!(
+                    (v[(i, i)].sqrt() - shift[i].abs()).abs() < 1e-12,
+                    "{i}: {} vs {}",
+                    v[(i, i)].sqrt(),
+                    shift[i]
+                );
+            }
+            // And the sign: the correlation of the two shifts.
+            assert!((v[(0, 1)] - shift[0] * shift[1]).abs() < 1e-12);
+        }
+        // Two considered parameters add their covariances.
+        let h = DVector::from_fn(x.nrows(), |i, _| x[(i, 1)].powi(2));
+        let both = consider(&(-&x), &[(-&g, 0.3), (-&h, 0.2)]).unwrap();
+        let sum =
+            consider(&(-&x), &[(-&g, 0.3)]).unwrap() + consider(&(-&x), &[(-&h, 0.2)]).unwrap();
+        assert!((both - sum).norm() < 1e-12);
+        // A column of the wrong length, or a singular Jacobian: none.
+        assert!(consider(&x, &[(DVector::zeros(3), 1.0)]).is_none());
+        assert!(consider(&DMatrix::zeros(10, 2), &[(DVector::zeros(10), 1.0)]).is_none());
+    }
+
+    #[test]
+    fn consider_and_jackknife_cover_a_shared_bias_the_jackknife_misses() {
+        // Every cluster shares the same unmodelled term φ g(t), φ drawn from
+        // N(0, σ²) per trial, that a fitted parameter absorbs in full: g = t
+        // moves the slope by φ in every cluster alike, as a gearbox off its
+        // estimate moves the winding resistance (the wheel torque goes as
+        // η/R). On top of white noise, the jackknife alone sees no spread of
+        // it; with φ considered at σ it covers.
+        let (x, clusters) = line(10, 30);
+        let g = DVector::from_fn(x.nrows(), |i, _| x[(i, 1)]);
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        let noise = Normal::new(0.0, 0.01).unwrap();
+        let sigma = 0.2;
+        let phi = Normal::new(0.0, sigma).unwrap();
+        let trials = 400;
+        let (mut with, mut without) = (0, 0);
+        let t = t_975(clusters.len() - 1) / 1.96;
+        for _ in 0..trials {
+            let f = phi.sample(&mut rng);
+            let y = DVector::from_fn(x.nrows(), |i, _| {
+                1.0 + 2.0 * x[(i, 1)] + f * g[i] + noise.sample(&mut rng)
+            });
+            let theta = lstsq(&x, &y);
+            let r: Vec<f64> = (&y - &x * &theta).iter().copied().collect();
+            let jk = jackknife(&(-&x), &r, &clusters).unwrap() * (t * t);
+            let vc = consider(&(-&x), &[(-&g, sigma)]).unwrap();
+            let err = (theta[1] - 2.0).abs();
+            with += usize::from(err <= 1.96 * (jk[(1, 1)] + vc[(1, 1)]).sqrt());
+            without += usize::from(err <= 1.96 * jk[(1, 1)].sqrt());
+        }
+        let (with, without) = (with as f64 / trials as f64, without as f64 / trials as f64);
+        assert!(with >= 0.92, "coverage with the considered term {with}");
+        assert!(without < 0.5, "coverage of the jackknife alone {without}");
+    }
+
+    #[test]
     fn model_error_is_what_the_noise_leaves_and_is_flagged_above_the_floor() {
         assert_eq!(model_error(0.9e-3, 1e-3), 0.0);
         assert!((model_error(2e-3, 1e-3) - 3f64.sqrt() * 1e-3).abs() < 1e-15);
@@ -217,6 +318,7 @@ mod tests {
                 model_error_dominates: e > floor,
                 std_method: "jackknife over 4 segments".into(),
                 parameters: vec![],
+                considered: vec![],
                 correlation: vec![],
                 not_identifiable: vec![],
                 wall_time_s: 1.0,

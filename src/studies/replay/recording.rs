@@ -8,6 +8,7 @@
 //! | `plots/position_error/{twin,kinematic}` | \|P_log − P_plant\| \[m\] |
 //! | `plots/heading_error/{twin,kinematic}` | ψ_log − ψ_plant \[rad\] |
 
+use crate::io::rrd::sdk as rerun;
 use std::path::Path;
 
 use rerun::archetypes::{Arrows2D, LineStrips2D, Points2D, Scalars, SeriesLines};
