@@ -63,54 +63,112 @@ impl SensorConfig {
     }
 }
 
-/// The sensor running on a physics clock.
-#[derive(Debug, Clone)]
-pub struct PoseSensor {
+/// The sensor's model, compiled once from its `[sensor]` table and the
+/// physics clock and never changed: when it fires, how late, how noisy.
+#[derive(Debug, Clone, Copy)]
+pub struct SensorModel {
     ticker: Ticker,
     /// Latency in whole physics steps.
     delay: usize,
-    /// True poses of the last `delay + 1` steps, newest last.
-    history: VecDeque<Pose>,
-    rng: ChaCha8Rng,
     noise_xy: Option<Normal<f64>>,
     noise_psi: Option<Normal<f64>>,
 }
 
-impl PoseSensor {
+impl SensorModel {
     /// `cfg` must have been validated (rate ≤ physics rate, σ ≥ 0, latency ≥ 0).
-    pub fn new(cfg: &SensorConfig, clock: Clock, seed: u64) -> Result<Self, String> {
+    pub fn new(cfg: &SensorConfig, clock: Clock) -> Result<Self, String> {
         let ticker = Ticker::new(clock, cfg.rate_hz)?;
         let delay = (cfg.latency / clock.dt()).round() as usize;
         let normal = |s: f64| (s > 0.0).then(|| Normal::new(0.0, s).expect("σ > 0 is finite"));
         Ok(Self {
             ticker,
             delay,
-            history: VecDeque::with_capacity(delay + 1),
-            rng: ChaCha8Rng::seed_from_u64(seed),
             noise_xy: normal(cfg.noise_xy),
             noise_psi: normal(cfg.noise_psi),
         })
     }
 
-    /// Feed the true pose of physics step k; returns a measurement if the
-    /// sensor fires on this step. Before `delay` steps of history exist the
-    /// oldest pose stands in (the robot has been at rest there).
+    /// Latency in whole physics steps.
+    pub fn delay_steps(&self) -> usize {
+        self.delay
+    }
+}
+
+/// What a sensor changes as it runs: the true poses it has yet to report
+/// and its noise stream. Cheap to clone (a snapshot) and to make anew (a reset).
+#[derive(Debug, Clone)]
+pub struct SensorState {
+    /// True poses of the last `delay + 1` steps, newest last.
+    history: VecDeque<Pose>,
+    rng: ChaCha8Rng,
+}
+
+impl SensorState {
+    /// A sensor of `model` that has seen nothing yet, its noise seeded by `seed`.
+    pub fn new(model: &SensorModel, seed: u64) -> Self {
+        Self {
+            history: VecDeque::with_capacity(model.delay + 1),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+}
+
+/// Feed the true pose of physics step k; returns a measurement if the sensor
+/// fires on this step. Before `delay` steps of history exist the oldest pose
+/// stands in (the robot has been at rest there).
+pub fn on_step(model: &SensorModel, state: &mut SensorState, k: u64, truth: Pose) -> Option<Pose> {
+    if state.history.len() == model.delay + 1 {
+        state.history.pop_front();
+    }
+    state.history.push_back(truth);
+    if !model.ticker.fires(k) {
+        return None;
+    }
+    let p = state.history[0];
+    let rng = &mut state.rng;
+    let mut noise = |d: &Option<Normal<f64>>| d.map_or(0.0, |d| d.sample(rng));
+    let (nx, ny, npsi) = (
+        noise(&model.noise_xy),
+        noise(&model.noise_xy),
+        noise(&model.noise_psi),
+    );
+    Some(Pose::new(p.x + nx, p.y + ny, wrap_angle(p.psi + npsi)))
+}
+
+/// The sensor running on a physics clock: its model and its state together.
+#[derive(Debug, Clone)]
+pub struct PoseSensor {
+    model: SensorModel,
+    state: SensorState,
+}
+
+impl PoseSensor {
+    /// `cfg` must have been validated (rate ≤ physics rate, σ ≥ 0, latency ≥ 0).
+    pub fn new(cfg: &SensorConfig, clock: Clock, seed: u64) -> Result<Self, String> {
+        Ok(Self::from_model(SensorModel::new(cfg, clock)?, seed))
+    }
+
+    /// A new state of `model`, its noise seeded by `seed`.
+    pub fn from_model(model: SensorModel, seed: u64) -> Self {
+        Self {
+            state: SensorState::new(&model, seed),
+            model,
+        }
+    }
+
+    /// The model.
+    pub fn model(&self) -> &SensorModel {
+        &self.model
+    }
+
+    /// The state.
+    pub fn state(&self) -> &SensorState {
+        &self.state
+    }
+
+    /// Feed the true pose of physics step k ([`on_step`]).
     pub fn on_step(&mut self, k: u64, truth: Pose) -> Option<Pose> {
-        if self.history.len() == self.delay + 1 {
-            self.history.pop_front();
-        }
-        self.history.push_back(truth);
-        if !self.ticker.fires(k) {
-            return None;
-        }
-        let p = self.history[0];
-        let mut noise = |d: &Option<Normal<f64>>| d.map_or(0.0, |d| d.sample(&mut self.rng));
-        let (nx, ny, npsi) = (
-            noise(&self.noise_xy),
-            noise(&self.noise_xy),
-            noise(&self.noise_psi),
-        );
-        Some(Pose::new(p.x + nx, p.y + ny, wrap_angle(p.psi + npsi)))
+        on_step(&self.model, &mut self.state, k, truth)
     }
 }
 
@@ -188,6 +246,36 @@ mod tests {
             "σ = {}",
             var.sqrt()
         );
+    }
+
+    #[test]
+    fn a_new_state_of_the_same_model_is_a_fresh_sensor() {
+        // The model compiled once, states made anew for each run (a reset):
+        // the same measurements as a sensor built from its table each time.
+        let cfg = SensorConfig {
+            rate_hz: 250.0,
+            latency: 0.012,
+            noise_xy: 0.002,
+            noise_psi: 0.01,
+        };
+        let model = SensorModel::new(&cfg, clock()).unwrap();
+        assert_eq!(model.delay_steps(), 12);
+        let truth = |k: u64| Pose::new(1e-3 * k as f64, 0.5, 0.1);
+        let mut used = SensorState::new(&model, 3);
+        for k in 0..700 {
+            on_step(&model, &mut used, k, truth(k));
+        }
+        for seed in [3, 4] {
+            let mut fresh = PoseSensor::new(&cfg, clock(), seed).unwrap();
+            let mut reset = SensorState::new(&model, seed);
+            for k in 0..2000u64 {
+                assert_eq!(
+                    on_step(&model, &mut reset, k, truth(k)),
+                    fresh.on_step(k, truth(k)),
+                    "seed {seed}, step {k}"
+                );
+            }
+        }
     }
 
     #[test]

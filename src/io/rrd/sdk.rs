@@ -7,8 +7,8 @@
 //! client (`re_redap_client`, `re_auth`, `re_entity_db`, `re_query`) and,
 //! through `ehttp` and `ureq`, the aws-lc TLS stack, which writing `.rrd`
 //! files and streaming to a local viewer over plain `rerun+http` never use:
-//! 46 crates, 368 s of a clean build's CPU time on this 2-core machine
-//! (`cargo build --release --timings`, docs/speed.md).
+//! 46 crates, 366 s of the 2,930 s of CPU of a clean build with them on this
+//! 2-core machine (`cargo build --release --timings`, docs/speed.md).
 
 pub use re_chunk_store::{ChunkStore, ChunkStoreConfig};
 pub use re_sdk::log::TimeColumn;
