@@ -513,6 +513,29 @@ fn parse_range(key: &str, v: &Bound<'_, PyAny>) -> PyResult<(f64, f64)> {
 }
 
 impl PyVecPathFollow {
+    /// `f(sub, shared, its row of obs, its arg)` for every sub-environment on
+    /// the workers, the GIL released; the first error, if any.
+    fn for_each_sub<A: Send>(
+        &mut self,
+        py: Python<'_>,
+        obs: &mut PyReadwriteArray2<'_, f64>,
+        args: Vec<A>,
+        f: impl Fn(&mut Sub, &Shared, &mut [f64], A) -> Result<(), EnvError> + Sync,
+    ) -> PyResult<()> {
+        let out = obs
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let (sh, workers) = (&self.sh, &self.workers);
+        let items = self
+            .subs
+            .iter_mut()
+            .zip(out.chunks_mut(self.obs_len))
+            .zip(args)
+            .collect();
+        let results = py.detach(|| workers.map(items, |((s, o), a)| f(s, sh, o, a)));
+        first_error(py, results)
+    }
+
     fn check_obs(&self, obs: &mut PyReadwriteArray2<'_, f64>) -> PyResult<()> {
         let shape = obs.as_array().shape().to_vec();
         if shape != [self.subs.len(), self.obs_len] {
@@ -698,13 +721,8 @@ impl PyVecPathFollow {
                 sub.next_episode = 0;
             }
         }
-        let out = obs
-            .as_slice_mut()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (sh, subs, workers, k) = (&self.sh, &mut self.subs, &self.workers, self.obs_len);
-        let items = subs.iter_mut().zip(out.chunks_mut(k)).collect();
-        let results = py.detach(|| workers.map(items, |(s, o)| s.reset(sh, o)));
-        first_error(py, results)
+        let all = vec![(); self.subs.len()];
+        self.for_each_sub(py, &mut obs, all, |s, sh, o, ()| s.reset(sh, o))
     }
 
     /// Reset only the sub-environments where `mask` is true (Gymnasium's
@@ -726,18 +744,14 @@ impl PyVecPathFollow {
                 self.subs.len()
             )));
         }
-        let out = obs
-            .as_slice_mut()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (sh, subs, workers, k) = (&self.sh, &mut self.subs, &self.workers, self.obs_len);
-        let items = subs.iter_mut().zip(out.chunks_mut(k)).zip(m).collect();
-        let results = py.detach(|| {
-            workers.map(
-                items,
-                |((s, o), on)| if on { s.reset(sh, o) } else { Ok(()) },
-            )
-        });
-        first_error(py, results)
+        self.for_each_sub(
+            py,
+            &mut obs,
+            m,
+            |s, sh, o, on| {
+                if on { s.reset(sh, o) } else { Ok(()) }
+            },
+        )
     }
 
     /// Step every sub-environment with its row of `actions` (shape
@@ -772,13 +786,7 @@ impl PyVecPathFollow {
                 x[0], x[1]
             )));
         }
-        let out = obs
-            .as_slice_mut()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (sh, subs, workers, k) = (&self.sh, &mut self.subs, &self.workers, self.obs_len);
-        let items = subs.iter_mut().zip(out.chunks_mut(k)).zip(acts).collect();
-        let results = py.detach(|| workers.map(items, |((s, o), a)| s.step(sh, a, o)));
-        first_error(py, results)
+        self.for_each_sub(py, &mut obs, acts, |s, sh, o, a| s.step(sh, a, o))
     }
 
     /// The last step's rewards [m].

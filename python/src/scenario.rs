@@ -244,17 +244,10 @@ fn describe_param(d: &Bound<'_, PyDict>, p: &Param) -> PyResult<()> {
 pub(crate) fn unknown_key_message(key: &str) -> String {
     let mut all: Vec<&str> = registry::PARAMS.iter().map(|p| p.key).collect();
     all.extend(garcia_twin::sim::document::known_keys());
-    let near = garcia_twin::model::registry::close_to(&registry::strip_indices(key), &all);
-    match near.as_slice() {
-        [] => format!("unknown key `{key}` (scenario.keys() lists them)"),
-        [one] => format!("unknown key `{key}`; did you mean `{one}`?"),
-        many => format!(
-            "unknown key `{key}`; did you mean one of {}?",
-            many.iter()
-                .map(|k| format!("`{k}`"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
+    let near = registry::close_to(&registry::strip_indices(key), &all);
+    match registry::did_you_mean(&near) {
+        None => format!("unknown key `{key}` (scenario.keys() lists them)"),
+        Some(hint) => format!("unknown key `{key}`; {hint}"),
     }
 }
 

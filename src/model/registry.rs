@@ -1148,6 +1148,23 @@ pub fn close_to<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
     scored.into_iter().take(3).map(|(_, c)| c).collect()
 }
 
+/// The hint for a misspelt name, from its [`close_to`] candidates: "did you
+/// mean `x`?", "did you mean one of `x`, `y`?", or `None` without one.
+pub fn did_you_mean(near: &[&str]) -> Option<String> {
+    let quoted = |names: &[&str]| {
+        names
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match near {
+        [] => None,
+        [one] => Some(format!("did you mean `{one}`?")),
+        many => Some(format!("did you mean one of {}?", quoted(many))),
+    }
+}
+
 impl Checker<'_> {
     /// `v` checked against the hard range of `key`'s registry entry (the key
     /// as the error names it, indices included). A key the registry does not

@@ -312,18 +312,8 @@ impl ScenarioDocument {
         let plain = registry::strip_indices(key);
         let known = known_keys();
         if !known.contains(&plain.as_str()) {
-            let near = registry::close_to(&plain, &known);
-            let hint = match near.as_slice() {
-                [] => String::new(),
-                [one] => format!("; did you mean `{one}`?"),
-                many => format!(
-                    "; did you mean one of {}?",
-                    many.iter()
-                        .map(|k| format!("`{k}`"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            };
+            let hint = registry::did_you_mean(&registry::close_to(&plain, &known))
+                .map_or(String::new(), |h| format!("; {h}"));
             let what = match home {
                 Home::Scenario => "a scenario",
                 Home::Asset => "a robot asset",

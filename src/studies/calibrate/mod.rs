@@ -867,7 +867,7 @@ fn analyse(problem: &Problem<'_>, p: &[f64]) -> Analysis {
     } else {
         None
     };
-    let (std, method) = match (&cov_scaled, jack) {
+    let (mut std, mut method) = match (&cov_scaled, jack) {
         (Some(_), Some(v)) => {
             // ± 1.96 std is the t interval of the jackknife's G − 1 degrees of freedom.
             let t = uncertainty::t_975(clusters.len() - 1) / 1.96;
@@ -896,8 +896,6 @@ fn analyse(problem: &Problem<'_>, p: &[f64]) -> Analysis {
         (None, _) => (vec![None; n], "none: the Jacobian is singular".to_string()),
     };
     // The considered keys' share, added to `std` in quadrature.
-    let mut std = std;
-    let mut method = method;
     let mut std_consider = vec![None; n];
     if !problem.consider.is_empty() && cov_scaled.is_some() {
         let columns: Option<Vec<(DVector<f64>, f64)>> = problem

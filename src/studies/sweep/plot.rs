@@ -156,11 +156,10 @@ fn column_for(
     if let Some(c) = schema.index(name) {
         return Ok(c);
     }
-    let hint = match super::close_to(name, candidates).as_slice() {
-        [one] => format!("did you mean `{one}`?"),
-        [] if fallback.is_empty() => format!("the columns are {}", quoted(candidates)),
-        [] => format!("it takes one of {}", quoted(fallback)),
-        many => format!("did you mean one of {}?", quoted(many)),
+    let hint = match crate::model::registry::did_you_mean(&super::close_to(name, candidates)) {
+        Some(h) => h,
+        None if fallback.is_empty() => format!("the columns are {}", quoted(candidates)),
+        None => format!("it takes one of {}", quoted(fallback)),
     };
     bail!("`{flag}`: no column `{name}` in the results; {hint}")
 }
