@@ -195,3 +195,86 @@ fn the_scenarios_table_of_ranges_is_the_registry() {
          GARCIA_TWIN_UPDATE_DOCS=1 cargo test --release --test docs rewrites it"
     );
 }
+
+/// The release profile's lowered opt-levels (Cargo.toml, docs/speed.md#building)
+/// name crates that are in the build, and never one that the simulation runs
+/// per step: a renamed crate would silently stop being lowered, and a
+/// simulation crate at a lower level would slow every run.
+#[test]
+fn the_release_profile_lowers_only_crates_off_the_simulations_path() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let manifest: toml::Table = std::fs::read_to_string(dir.join("Cargo.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let lock: toml::Table = std::fs::read_to_string(dir.join("Cargo.lock"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let locked: Vec<&str> = lock["package"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    let release = manifest["profile"]["release"].as_table().unwrap();
+    // The base level stays 3 (cargo's default when unset).
+    assert!(
+        release
+            .get("opt-level")
+            .is_none_or(|v| v.as_integer() == Some(3)),
+        "Cargo.toml: [profile.release] opt-level must stay 3"
+    );
+    let packages = release["package"].as_table().unwrap();
+    assert!(
+        packages.get("*").and_then(|t| t.get("opt-level")).is_none(),
+        "Cargo.toml: no opt-level for every dependency (\"*\"): list the crates"
+    );
+    // The crates whose code a physics step, a controller update, a replay or a
+    // calibration runs (non-generic code compiled in their own crate).
+    const SIMULATION: &[&str] = &[
+        "garcia-twin",
+        "garcia-twin-python",
+        "rapier2d-f64",
+        "parry2d-f64",
+        "nalgebra",
+        "simba",
+        "wide",
+        "num-traits",
+        "libm",
+        "serde",
+        "serde_core",
+        "serde_json",
+        "toml",
+        "rayon",
+        "rayon-core",
+        "crossbeam-deque",
+        "crossbeam-epoch",
+        "crossbeam-utils",
+        "argmin",
+        "argmin-math",
+        "rand_chacha",
+        "rand_core",
+        "rand_distr",
+        "mcap",
+        "lz4_flex",
+        "pyo3",
+        "numpy",
+    ];
+    let mut lowered = 0;
+    for (name, settings) in packages {
+        let Some(level) = settings.get("opt-level") else {
+            continue;
+        };
+        lowered += 1;
+        assert!(
+            locked.contains(&name.as_str()),
+            "Cargo.toml: [profile.release.package.{name}] names no crate of Cargo.lock"
+        );
+        assert!(
+            !SIMULATION.contains(&name.as_str()),
+            "Cargo.toml: {name} runs in the simulation and must stay at opt-level 3, not {level}"
+        );
+    }
+    assert!(lowered > 0, "Cargo.toml: no crate's opt-level is lowered");
+}
