@@ -1148,16 +1148,18 @@ pub fn close_to<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
     scored.into_iter().take(3).map(|(_, c)| c).collect()
 }
 
+/// Names in backticks, comma-separated: "`x`, `y`".
+pub fn quoted(names: &[&str]) -> String {
+    names
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The hint for a misspelt name, from its [`close_to`] candidates: "did you
 /// mean `x`?", "did you mean one of `x`, `y`?", or `None` without one.
 pub fn did_you_mean(near: &[&str]) -> Option<String> {
-    let quoted = |names: &[&str]| {
-        names
-            .iter()
-            .map(|n| format!("`{n}`"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
     match near {
         [] => None,
         [one] => Some(format!("did you mean `{one}`?")),

@@ -105,13 +105,9 @@ impl SweepError {
             s += ": ";
         }
         s += &self.reason;
-        match self.suggestions.as_slice() {
-            [] => {}
-            [one] => s += &format!("; did you mean `{one}`?"),
-            many => {
-                let list: Vec<String> = many.iter().map(|k| format!("`{k}`")).collect();
-                s += &format!("; did you mean one of {}?", list.join(", "));
-            }
+        let near: Vec<&str> = self.suggestions.iter().map(String::as_str).collect();
+        if let Some(hint) = crate::model::registry::did_you_mean(&near) {
+            s += &format!("; {hint}");
         }
         s
     }

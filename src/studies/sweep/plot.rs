@@ -17,6 +17,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::results::{Cell, ColumnType, Record, ResultsReader, Schema, meta};
+use crate::model::registry::{did_you_mean, quoted};
 
 /// The metric computed from the statuses rather than read from a column.
 pub const SETTLED_FRACTION: &str = "settled_fraction";
@@ -156,7 +157,7 @@ fn column_for(
     if let Some(c) = schema.index(name) {
         return Ok(c);
     }
-    let hint = match crate::model::registry::did_you_mean(&super::close_to(name, candidates)) {
+    let hint = match did_you_mean(&super::close_to(name, candidates)) {
         Some(h) => h,
         None if fallback.is_empty() => format!("the columns are {}", quoted(candidates)),
         None => format!("it takes one of {}", quoted(fallback)),
@@ -195,14 +196,6 @@ fn metric_column(schema: &Schema, name: &str) -> anyhow::Result<usize> {
 }
 
 /// `a`, `b`, `c` (each name in backquotes).
-fn quoted(names: &[&str]) -> String {
-    names
-        .iter()
-        .map(|n| format!("`{n}`"))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
 /// A column every results file has.
 fn column(schema: &Schema, name: &str) -> anyhow::Result<usize> {
     schema
