@@ -9,6 +9,8 @@ mod common;
 mod compare;
 mod import;
 mod replay;
+#[cfg(feature = "ros2")]
+mod ros2;
 mod run;
 mod sweep;
 mod validate;
@@ -29,6 +31,8 @@ pub use common::{BatchArgs, SettleArgs};
 pub use compare::{CompareArgs, parse_controllers};
 pub use import::{ImportArgs, ImportFormat, MrclamArgs};
 pub use replay::{LogArgs, ReplayArgs};
+#[cfg(feature = "ros2")]
+pub use ros2::{Ros2Args, Ros2Command, Ros2SimArgs};
 pub use run::RunArgs;
 pub use sweep::SweepArgs;
 pub use validate::ValidateArgs;
@@ -66,6 +70,9 @@ pub enum Command {
     Compare(CompareArgs),
     /// Turn a public dataset's robot logs into the CSV log format (`import mrclam`).
     Import(ImportArgs),
+    /// The twin on a ROS 2 network (`ros2 sim`), over DDS with no ROS install.
+    #[cfg(feature = "ros2")]
+    Ros2(Ros2Args),
 }
 
 const CLI_FILE: &str = "<command line>";
@@ -101,6 +108,8 @@ pub fn main() -> ExitCode {
         Command::Calibrate(a) => calibrate::cmd_calibrate(&a),
         Command::Compare(a) => compare::cmd_compare(&a),
         Command::Import(a) => import::cmd_import(&a),
+        #[cfg(feature = "ros2")]
+        Command::Ros2(a) => ros2::cmd_ros2(&a),
     };
     match result {
         Ok(code) => code,

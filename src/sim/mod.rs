@@ -1,5 +1,5 @@
 //! The simulation layer: the plants (kinematic unicycle and the rapier twin),
-//! the controllers, the pose sensor, the scenario that composes their
+//! the controllers, the pose sensor, the plant driven live (`live`), the scenario that composes their
 //! configurations, the closed and open loops that run them, the trace a run
 //! produces and the metrics computed from it. It imports the model and base
 //! layers only.
@@ -16,6 +16,7 @@ pub mod controller;
 pub mod document;
 pub mod experiment;
 pub mod gym_task;
+pub mod live;
 pub mod metrics;
 pub mod open_loop;
 pub mod plant;

@@ -1,13 +1,15 @@
 //! The studies layer: what is built from many runs. Validation of the
 //! kinematic plant against the twin (`validate`), controller comparisons
 //! (`compare`), parameter sweeps (`sweep`), replays of recorded runs
-//! (`replay`), calibration of the asset from them (`calibrate`) and the
-//! benchmark suite (`bench`). It imports
+//! (`replay`), calibration of the asset from them (`calibrate`), the
+//! benchmark suite (`bench`) and the twin as a ROS 2 robot (`ros2_sim`). It imports
 //! every layer below it and never the command line.
 
 pub mod bench;
 pub mod calibrate;
 pub mod compare;
 pub mod replay;
+#[cfg(feature = "ros2")]
+pub mod ros2_sim;
 pub mod sweep;
 pub mod validate;
