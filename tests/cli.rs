@@ -276,7 +276,7 @@ fn flags_in(text: &str) -> std::collections::BTreeSet<String> {
 }
 
 /// Every subcommand, as the synopsis and the README's tour name them.
-const COMMANDS: [&str; 11] = [
+const COMMANDS: [&str; 12] = [
     "run",
     "replay",
     "calibrate",
@@ -288,17 +288,18 @@ const COMMANDS: [&str; 11] = [
     "sweep merge",
     "sweep plot",
     "import mrclam",
+    "fidelity mrclam",
 ];
 
 /// The subcommand a line `garcia-twin CMD [SUB] …` runs (`sweep merge`,
-/// `sweep plot`, `bench sweep` and `import mrclam` are two words).
+/// `sweep plot`, `bench sweep`, `import mrclam` and `fidelity mrclam` are two words).
 fn command_of(rest: &str) -> String {
     let mut words = rest.split_whitespace();
     let cmd = words.next().unwrap().to_string();
     match (cmd.as_str(), words.next()) {
         ("sweep", Some(sub @ ("merge" | "plot")))
         | ("bench", Some(sub @ "sweep"))
-        | ("import", Some(sub @ "mrclam")) => {
+        | ("import" | "fidelity", Some(sub @ "mrclam")) => {
             format!("{cmd} {sub}")
         }
         _ => cmd,

@@ -7,6 +7,7 @@ mod bench;
 mod calibrate;
 mod common;
 mod compare;
+mod fidelity;
 mod import;
 mod replay;
 mod run;
@@ -27,6 +28,7 @@ pub use bench::BenchArgs;
 pub use calibrate::CalibrateArgs;
 pub use common::{BatchArgs, SettleArgs};
 pub use compare::{CompareArgs, parse_controllers};
+pub use fidelity::{FidelityArgs, FidelityFormat, FidelityMrclamArgs};
 pub use import::{ImportArgs, ImportFormat, MrclamArgs};
 pub use replay::{LogArgs, ReplayArgs};
 pub use run::RunArgs;
@@ -66,6 +68,8 @@ pub enum Command {
     Compare(CompareArgs),
     /// Turn a public dataset's robot logs into the CSV log format (`import mrclam`).
     Import(ImportArgs),
+    /// How well the twin predicts real robots: a dataset replayed, calibrated and predicted (`fidelity mrclam`).
+    Fidelity(FidelityArgs),
 }
 
 const CLI_FILE: &str = "<command line>";
@@ -101,6 +105,7 @@ pub fn main() -> ExitCode {
         Command::Calibrate(a) => calibrate::cmd_calibrate(&a),
         Command::Compare(a) => compare::cmd_compare(&a),
         Command::Import(a) => import::cmd_import(&a),
+        Command::Fidelity(a) => fidelity::cmd_fidelity(&a),
     };
     match result {
         Ok(code) => code,
