@@ -364,3 +364,54 @@ fn the_docs_table_has_the_writers_columns() {
         );
     }
 }
+
+#[test]
+fn the_command_writes_the_report_the_figure_the_overlay_and_the_table() {
+    let dir = dataset("fidelity-cli", None);
+    let out = scratch("fidelity-cli-out");
+    let md = out.join("validation.md");
+    std::fs::create_dir_all(&out).unwrap();
+    let doc = format!(
+        "# V\n\n{}\nold\n{}\n\nrest\n",
+        report::TABLE_BEGIN,
+        report::TABLE_END
+    );
+    std::fs::write(&md, doc).unwrap();
+    let args = [
+        "fidelity",
+        "mrclam",
+        dir.to_str().unwrap(),
+        "--robots",
+        "1,2",
+        "--horizons",
+        "1,3",
+        "--fit-seconds",
+        "8",
+        "--max-iters",
+        "2",
+        "--gauss-newton-iters",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+        "--readme",
+        md.to_str().unwrap(),
+    ];
+    let text = common::stdout_of(bin().args(args));
+    assert!(text.contains("held-out robots at 3 s"), "{text}");
+    let v = common::read_json(&out.join("report.json"));
+    assert_eq!(v["robots"].as_array().unwrap().len(), 2);
+    assert_eq!(v["horizons_s"], serde_json::json!([1.0, 3.0]));
+    // The overlay defaults to the last robot studied.
+    assert!(out.join("robot2-overlay.rrd").is_file());
+    let svg = std::fs::read_to_string(out.join("error_vs_horizon.svg")).unwrap();
+    assert!(svg.contains(report::NOISE_FLOOR));
+    let doc = std::fs::read_to_string(&md).unwrap();
+    let table =
+        garcia_twin::io::markdown::between(&doc, report::TABLE_BEGIN, report::TABLE_END).unwrap();
+    assert!(
+        table.starts_with(report::table_header(&[1.0, 3.0]).trim_end()),
+        "{doc}"
+    );
+    assert!(!doc.contains("old") && doc.ends_with("rest\n"), "{doc}");
+    assert_eq!(table.lines().count(), 2 + 3 * 10);
+}

@@ -66,9 +66,9 @@ pub struct FidelityMrclamArgs {
     #[arg(long, value_name = "N", default_value_t = calibrate::Options::default().gauss_newton_iters,
           value_parser = |s: &str| iterations(s, calibrate::MAX_GAUSS_NEWTON_ITERS))]
     pub gauss_newton_iters: u64,
-    /// The robot whose held-out half is recorded (twin, kinematic plant and Vicon).
-    #[arg(long, value_name = "N", default_value_t = 5)]
-    pub overlay_robot: u32,
+    /// The robot whose held-out half is recorded (twin, kinematic plant and Vicon) [default: the last of --robots].
+    #[arg(long, value_name = "N")]
+    pub overlay_robot: Option<u32>,
     /// Write report.json, report.md, the figure and the overlay .rrd into DIR.
     #[arg(long, value_name = "DIR", default_value = "out/fidelity")]
     pub out: PathBuf,
@@ -123,7 +123,7 @@ fn options(
         fit_seconds: a.fit_seconds,
         fit,
         calibration,
-        overlay_robot: Some(a.overlay_robot),
+        overlay_robot: a.overlay_robot.or(a.robots.last().copied()),
     })
 }
 
