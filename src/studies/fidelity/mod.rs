@@ -42,9 +42,11 @@ use crate::studies::replay::{
 };
 pub use dead_reckoning::Scales;
 
-/// Default length of the fit data taken from each robot's first half \[s\]:
-/// with 3 keys the study's ten fits (five on one robot, five on four) then
-/// take about 12 minutes on 2 cores (0.2 s of fit per second of log).
+/// Default length of the fit data taken from each robot's first half \[s\].
+/// The study's ten fits (five on one robot's 60 s, five on four robots'
+/// 240 s: 1500 s of log) took 1567 s of its 1868 s on MRCLAM dataset 6, on
+/// 2 cores shared at a load average of about 12; calibrate's 0.2 s per second
+/// of log on an idle machine makes them about 5 minutes.
 pub const DEFAULT_FIT_SECONDS: f64 = 60.0;
 /// Default calibrated keys: the wheels' radii and their separation.
 pub const DEFAULT_FIT_KEYS: [&str; 3] = [
