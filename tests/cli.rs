@@ -276,7 +276,7 @@ fn flags_in(text: &str) -> std::collections::BTreeSet<String> {
 }
 
 /// Every subcommand, as the synopsis and the README's tour name them.
-const COMMANDS: [&str; 12] = [
+const COMMANDS: [&str; 13] = [
     "run",
     "replay",
     "calibrate",
@@ -289,17 +289,19 @@ const COMMANDS: [&str; 12] = [
     "sweep plot",
     "import mrclam",
     "ros2 sim",
+    "fidelity mrclam",
 ];
 
 /// The subcommand a line `garcia-twin CMD [SUB] …` runs (`sweep merge`,
-/// `sweep plot`, `bench sweep`, `import mrclam` and `ros2 sim` are two words).
+/// `sweep plot`, `bench sweep`, `import mrclam`, `fidelity mrclam` and
+/// `ros2 sim` are two words).
 fn command_of(rest: &str) -> String {
     let mut words = rest.split_whitespace();
     let cmd = words.next().unwrap().to_string();
     match (cmd.as_str(), words.next()) {
         ("sweep", Some(sub @ ("merge" | "plot")))
         | ("bench", Some(sub @ "sweep"))
-        | ("import", Some(sub @ "mrclam"))
+        | ("import" | "fidelity", Some(sub @ "mrclam"))
         | ("ros2", Some(sub @ "sim")) => {
             format!("{cmd} {sub}")
         }

@@ -7,6 +7,7 @@ mod bench;
 mod calibrate;
 mod common;
 mod compare;
+mod fidelity;
 mod import;
 mod replay;
 #[cfg(feature = "ros2")]
@@ -29,6 +30,7 @@ pub use bench::BenchArgs;
 pub use calibrate::CalibrateArgs;
 pub use common::{BatchArgs, SettleArgs};
 pub use compare::{CompareArgs, parse_controllers};
+pub use fidelity::{FidelityArgs, FidelityFormat, FidelityMrclamArgs};
 pub use import::{ImportArgs, ImportFormat, MrclamArgs};
 pub use replay::{LogArgs, ReplayArgs};
 #[cfg(feature = "ros2")]
@@ -73,6 +75,8 @@ pub enum Command {
     /// The twin on a ROS 2 network (`ros2 sim`), over DDS with no ROS install.
     #[cfg(feature = "ros2")]
     Ros2(Ros2Args),
+    /// How well the twin predicts real robots: a dataset replayed, calibrated and predicted (`fidelity mrclam`).
+    Fidelity(FidelityArgs),
 }
 
 const CLI_FILE: &str = "<command line>";
@@ -110,6 +114,7 @@ pub fn main() -> ExitCode {
         Command::Import(a) => import::cmd_import(&a),
         #[cfg(feature = "ros2")]
         Command::Ros2(a) => ros2::cmd_ros2(&a),
+        Command::Fidelity(a) => fidelity::cmd_fidelity(&a),
     };
     match result {
         Ok(code) => code,
