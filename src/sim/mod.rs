@@ -13,6 +13,7 @@
 
 pub mod closed_loop;
 pub mod controller;
+pub mod coordination;
 pub mod document;
 pub mod experiment;
 pub mod gym_task;
