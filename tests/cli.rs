@@ -276,7 +276,7 @@ fn flags_in(text: &str) -> std::collections::BTreeSet<String> {
 }
 
 /// Every subcommand, as the synopsis and the README's tour name them.
-const COMMANDS: [&str; 11] = [
+const COMMANDS: [&str; 12] = [
     "run",
     "replay",
     "calibrate",
@@ -288,6 +288,7 @@ const COMMANDS: [&str; 11] = [
     "sweep merge",
     "sweep plot",
     "import mrclam",
+    "coordination",
 ];
 
 /// The subcommand a line `garcia-twin CMD [SUB] …` runs (`sweep merge`,

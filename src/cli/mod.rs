@@ -7,6 +7,7 @@ mod bench;
 mod calibrate;
 mod common;
 mod compare;
+mod coordination;
 mod import;
 mod replay;
 mod run;
@@ -27,6 +28,7 @@ pub use bench::BenchArgs;
 pub use calibrate::CalibrateArgs;
 pub use common::{BatchArgs, SettleArgs};
 pub use compare::{CompareArgs, parse_controllers};
+pub use coordination::CoordinationArgs;
 pub use import::{ImportArgs, ImportFormat, MrclamArgs};
 pub use replay::{LogArgs, ReplayArgs};
 pub use run::RunArgs;
@@ -64,6 +66,8 @@ pub enum Command {
     Calibrate(CalibrateArgs),
     /// Run the controllers side by side on the same scenarios and compare them.
     Compare(CompareArgs),
+    /// Measure the path parameters' coordination loop's delay margins against theory.
+    Coordination(CoordinationArgs),
     /// Turn a public dataset's robot logs into the CSV log format (`import mrclam`).
     Import(ImportArgs),
 }
@@ -101,6 +105,7 @@ pub fn main() -> ExitCode {
         Command::Calibrate(a) => calibrate::cmd_calibrate(&a),
         Command::Compare(a) => compare::cmd_compare(&a),
         Command::Import(a) => import::cmd_import(&a),
+        Command::Coordination(a) => coordination::cmd_coordination(&a),
     };
     match result {
         Ok(code) => code,
