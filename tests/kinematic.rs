@@ -214,3 +214,107 @@ fn bad_robot_assets_name_the_key() {
         Robot::from_toml(p, &text.replace("mass = \"estimated", "mass = \"guessed")).unwrap_err();
     assert_eq!(e.key, "inertia.provenance.mass");
 }
+
+/// One RK4 run of the maneuvering law on the continuous unicycle with the
+/// path parameter's speed corrected by u_c(t) = A sin(Ω t) (a smooth stand-in
+/// for the coordination term), v_d = 0.25 m/s, from the paper's start. The law
+/// is given u̇_c when `with_derivative`, else 0. Rows: (t, W, Ẇ closed form, ζ).
+fn corrected_run(with_derivative: bool) -> Vec<[f64; 4]> {
+    use garcia_twin::model::geometry::Pose;
+    use garcia_twin::sim::controller::ControllerState;
+    use garcia_twin::sim::controller::maneuvering::{Gains, SpeedCorrection, evaluate_corrected};
+    let sc = paper();
+    let (amp, freq) = (0.1, 60.0);
+    let law = |t: f64, x: [f64; 5]| {
+        let corr = SpeedCorrection {
+            u: amp * (freq * t).sin(),
+            u_dot: if with_derivative {
+                amp * freq * (freq * t).cos()
+            } else {
+                0.0
+            },
+        };
+        let st = ControllerState {
+            theta: x[3],
+            omega_s: x[4],
+        };
+        let pose = Pose::new(x[0], x[1], x[2]);
+        evaluate_corrected(sc.path.as_ref(), &Gains::PAPER, st, pose, [0.25, 0.0], corr)
+    };
+    let rhs = |t: f64, x: [f64; 5]| {
+        let o = law(t, x);
+        [
+            o.v * x[2].cos(),
+            o.v * x[2].sin(),
+            o.omega,
+            o.theta_dot,
+            o.omega_s_dot,
+        ]
+    };
+    let p = sc.initial_pose;
+    let mut x = [
+        p.x,
+        p.y,
+        p.psi,
+        sc.initial_state.theta,
+        sc.initial_state.omega_s,
+    ];
+    let dt = 2.5e-4;
+    let mut rows = Vec::new();
+    for k in 0..80_000 {
+        let t = k as f64 * dt;
+        let o = law(t, x);
+        rows.push([t, o.w, o.w_dot, o.zeta]);
+        let add = |x: [f64; 5], d: [f64; 5], h: f64| std::array::from_fn(|i| x[i] + h * d[i]);
+        let k1 = rhs(t, x);
+        let k2 = rhs(t + dt / 2.0, add(x, k1, dt / 2.0));
+        let k3 = rhs(t + dt / 2.0, add(x, k2, dt / 2.0));
+        let k4 = rhs(t + dt, add(x, k3, dt));
+        x = std::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+    }
+    rows
+}
+
+/// The largest |dW/dt − Ẇ| / (1 + |Ẇ|) (central differences; away from a
+/// wrap of ζ) and the largest dW/dt once |ζ| < π/2, of `corrected_run`.
+fn lyapunov_checks(rows: &[[f64; 4]]) -> (f64, f64) {
+    let first = rows
+        .iter()
+        .position(|r| r[3].abs() < std::f64::consts::FRAC_PI_2)
+        .expect("ζ enters (−π/2, π/2)");
+    let (mut worst, mut rise) = (0.0f64, f64::NEG_INFINITY);
+    for k in 1..rows.len() - 1 {
+        if (rows[k + 1][3] - rows[k - 1][3]).abs() > 1.0 {
+            continue;
+        }
+        let fd = (rows[k + 1][1] - rows[k - 1][1]) / (rows[k + 1][0] - rows[k - 1][0]);
+        worst = worst.max((fd - rows[k][2]).abs() / (1.0 + rows[k][2].abs()));
+        if k > first {
+            rise = rise.max(fd);
+        }
+    }
+    (worst, rise)
+}
+
+/// With a smooth correction u_c(t) of θ̇ and its derivative in v̇_r, the
+/// Lyapunov oracle holds as for the single robot: dW/dt is the closed form
+/// and W never increases once |ζ| < π/2. Without the derivative term it
+/// fails both: the closed form is wrong and W rises.
+#[test]
+fn lyapunov_oracle_holds_with_a_speed_correction_and_fails_without_its_derivative() {
+    let rows = corrected_run(true);
+    let (worst, rise) = lyapunov_checks(&rows);
+    assert!(
+        worst < 1e-4,
+        "dW/dt differs from the closed form by {worst:e}"
+    );
+    assert!(rise <= 1e-9, "W rose at {rise:e}/s");
+    assert!(rows.last().unwrap()[1] < 1e-3 * rows[0][1]);
+    let (worst, rise) = lyapunov_checks(&corrected_run(false));
+    println!("without u̇_c: closed form off by {worst:e}, W rises at up to {rise:e}/s");
+    assert!(
+        worst > 1e-2,
+        "the closed form should fail without u̇_c: {worst:e}"
+    );
+    assert!(rise > 1e-6, "W should rise without u̇_c: {rise:e}");
+}

@@ -58,6 +58,24 @@ impl Gains {
     }
 }
 
+/// An external correction of the path parameter's speed, θ̇ = v_s − ω_s + u_c,
+/// and its derivative u̇_c (e.g. the coordination term of
+/// [`crate::sim::coordination`]). The backstepping sees it through
+/// v_r = θ̇ s and v̇_r (docs/controllers.md, "Coordination: a correction of
+/// the along-path speed").
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SpeedCorrection {
+    /// u_c \[1/s\].
+    pub u: f64,
+    /// u̇_c \[1/s²\].
+    pub u_dot: f64,
+}
+
+impl SpeedCorrection {
+    /// No correction: the single-robot law, bit for bit.
+    pub const NONE: SpeedCorrection = SpeedCorrection { u: 0.0, u_dot: 0.0 };
+}
+
 /// Evaluate the law at `pose` with controller states `st` and desired speed
 /// (v_d, v̇_d). Pure: no state is changed.
 pub fn evaluate(
@@ -68,19 +86,27 @@ pub fn evaluate(
     v_d: f64,
     v_d_dot: f64,
 ) -> LawOutput {
+    evaluate_corrected(path, gains, st, pose, [v_d, v_d_dot], SpeedCorrection::NONE)
+}
+
+/// [`evaluate`] with the path parameter's speed corrected by `corr`:
+/// θ̇ = v_s − ω_s + u_c, so v_r = v_d + (u_c − ω_s) s and
+/// v̇_r = v̇_d + (u̇_c − ω̇_s) s + (u_c − ω_s) s' θ̇. Pure.
+pub fn evaluate_corrected(
+    path: &dyn Path,
+    gains: &Gains,
+    st: ControllerState,
+    pose: Pose,
+    [v_d, v_d_dot]: [f64; 2],
+    corr: SpeedCorrection,
+) -> LawOutput {
     let Gains { gamma, k1, k2, k3 } = *gains;
     let pp = path.eval(st.theta);
     let s = pp.s();
-    let s_prime = pp.s_prime();
-    let c = pp.c();
     let psi_r = pp.psi_r();
 
-    // Speed assignment: v_s = v_d / s (eq. 10), θ̇ = v_s − ω_s (Definition 3).
-    let v_s = v_d / s;
-    let theta_dot = v_s - st.omega_s;
-    // Reference control (eqs. 15–16 with ψ_r by atan2): v_r = θ̇ s = v_d − ω_s s, ω_r = θ̇ c.
-    let v_r = theta_dot * s;
-    let omega_r = theta_dot * c;
+    let (theta_dot, v_r, omega_r, v_r_dot0) =
+        reference_speeds(&pp, st.omega_s, [v_d, v_d_dot], corr);
 
     // Errors in the robot frame (eq. 17). ψ_e comes from its sine and cosine
     // (angle difference of the unit vectors), which wraps it into (−π, π].
@@ -101,9 +127,6 @@ pub fn evaluate(
     let sin_phi = z * cos_phi;
     let zeta = psi_e + phi;
     let sinc_zeta = sinc(zeta);
-
-    // v̇_r without its ω̇_s part: v̇_r = v̇_d − ω̇_s s − ω_s s' θ̇ (replaces eqs. 35d–35f).
-    let v_r_dot0 = v_d_dot - st.omega_s * s_prime * theta_dot;
 
     // ω of eq. 27 / 36.
     let omega = omega_r
@@ -136,6 +159,36 @@ pub fn evaluate(
         reference: Pose::new(pp.p.x, pp.p.y, psi_r),
         warning: None,
     }
+}
+
+/// The virtual reference's θ̇, v_r, ω_r and v̇_r⁰ (the part of v̇_r without
+/// ω̇_s) at `pp`, with the speed correction `corr`.
+fn reference_speeds(
+    pp: &crate::model::reference_path::PathPoint,
+    omega_s: f64,
+    [v_d, v_d_dot]: [f64; 2],
+    corr: SpeedCorrection,
+) -> (f64, f64, f64, f64) {
+    let (s, s_prime, c) = (pp.s(), pp.s_prime(), pp.c());
+    // Speed assignment: v_s = v_d / s (eq. 10), θ̇ = v_s − ω_s (Definition 3).
+    let v_s = v_d / s;
+    let mut theta_dot = v_s - omega_s;
+    // The correction enters only when present, so that without one every
+    // operation (and every bit) is the single-robot law's.
+    let corrected = corr != SpeedCorrection::NONE;
+    if corrected {
+        theta_dot += corr.u;
+    }
+    // Reference control (eqs. 15–16 with ψ_r by atan2): v_r = θ̇ s = v_d − ω_s s, ω_r = θ̇ c.
+    let v_r = theta_dot * s;
+    let omega_r = theta_dot * c;
+    // v̇_r without its ω̇_s part: v̇_r = v̇_d − ω̇_s s − ω_s s' θ̇ (replaces eqs. 35d–35f).
+    let mut v_r_dot0 = v_d_dot - omega_s * s_prime * theta_dot;
+    if corrected {
+        // + u̇_c s + u_c s' θ̇: the correction's share of v̇_r (docs/controllers.md).
+        v_r_dot0 += corr.u_dot * s + corr.u * s_prime * theta_dot;
+    }
+    (theta_dot, v_r, omega_r, v_r_dot0)
 }
 
 /// The Lyapunov function W (eq. 23) and its derivative Ẇ along the

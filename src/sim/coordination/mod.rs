@@ -84,3 +84,53 @@ pub fn sync_term(
     term.u = -k_c * sum;
     term
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::coordination::{CommGraph, GraphSpec, LinkSpec, code_checker};
+
+    /// Between arrivals the predicted neighbour moves at its communicated θ̇,
+    /// so u̇_c is the exact derivative of u_c there: check it by differences.
+    #[test]
+    fn u_dot_is_the_derivative_of_u_between_arrivals() {
+        let g = CommGraph::build(&GraphSpec::Line, 3, &code_checker(), "g").unwrap();
+        let mut links = Links::new(&g, &LinkSpec::ideal(10.0, 0.25));
+        let state = |t: f64| {
+            [
+                (0.0 + 0.3 * t, 0.3),
+                (1.0 + 0.5 * t, 0.5),
+                (2.0 + 0.2 * t, 0.2),
+            ]
+        };
+        for k in 0..=10 {
+            let t_ns = k * 100_000_000;
+            links.step(t_ns, &state(t_ns as f64 * 1e-9));
+        }
+        // At 1.0 s robot 1 holds messages of 0.7 s; the next arrive at 1.05 s.
+        let (k_c, t0, h) = (0.8, 1_000_000_000, 10_000_000);
+        let u = |t_ns: i64| {
+            sync_term(
+                &links,
+                1,
+                t_ns,
+                state(t_ns as f64 * 1e-9)[1].0,
+                k_c,
+                DelayPlacement::Predicted,
+            )
+        };
+        let fd = (u(t0 + h).u - u(t0).u) / (h as f64 * 1e-9);
+        assert!(
+            (u(t0).u_dot(0.5) - fd).abs() < 1e-9,
+            "{} vs {fd}",
+            u(t0).u_dot(0.5)
+        );
+        // Exact prediction at constant speeds: u_c = −k_c Σ (θ_1 − θ_j)(t).
+        let [a, b, c] = state(1.0);
+        assert!((u(t0).u + k_c * ((b.0 - a.0) + (b.0 - c.0))).abs() < 1e-12);
+        // Neighbours delayed: u_c uses θ_j(0.7 s), a lag of v τ' each.
+        let held = sync_term(&links, 1, t0, b.0, k_c, DelayPlacement::NeighboursDelayed);
+        let lag = state(0.7);
+        assert!((held.u + k_c * ((b.0 - lag[0].0) + (b.0 - lag[2].0))).abs() < 1e-12);
+    }
+}
