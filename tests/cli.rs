@@ -276,7 +276,7 @@ fn flags_in(text: &str) -> std::collections::BTreeSet<String> {
 }
 
 /// Every subcommand, as the synopsis and the README's tour name them.
-const COMMANDS: [&str; 13] = [
+const COMMANDS: [&str; 14] = [
     "run",
     "replay",
     "calibrate",
@@ -290,6 +290,7 @@ const COMMANDS: [&str; 13] = [
     "import mrclam",
     "ros2 sim",
     "fidelity mrclam",
+    "coordination",
 ];
 
 /// The subcommand a line `garcia-twin CMD [SUB] …` runs (`sweep merge`,

@@ -7,6 +7,7 @@ mod bench;
 mod calibrate;
 mod common;
 mod compare;
+mod coordination;
 mod fidelity;
 mod import;
 mod replay;
@@ -30,6 +31,7 @@ pub use bench::BenchArgs;
 pub use calibrate::CalibrateArgs;
 pub use common::{BatchArgs, SettleArgs};
 pub use compare::{CompareArgs, parse_controllers};
+pub use coordination::CoordinationArgs;
 pub use fidelity::{FidelityArgs, FidelityFormat, FidelityMrclamArgs};
 pub use import::{ImportArgs, ImportFormat, MrclamArgs};
 pub use replay::{LogArgs, ReplayArgs};
@@ -70,6 +72,8 @@ pub enum Command {
     Calibrate(CalibrateArgs),
     /// Run the controllers side by side on the same scenarios and compare them.
     Compare(CompareArgs),
+    /// Measure the path parameters' coordination loop's delay margins against theory.
+    Coordination(CoordinationArgs),
     /// Turn a public dataset's robot logs into the CSV log format (`import mrclam`).
     Import(ImportArgs),
     /// The twin on a ROS 2 network (`ros2 sim`), over DDS with no ROS install.
@@ -115,6 +119,7 @@ pub fn main() -> ExitCode {
         #[cfg(feature = "ros2")]
         Command::Ros2(a) => ros2::cmd_ros2(&a),
         Command::Fidelity(a) => fidelity::cmd_fidelity(&a),
+        Command::Coordination(a) => coordination::cmd_coordination(&a),
     };
     match result {
         Ok(code) => code,

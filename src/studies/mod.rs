@@ -2,13 +2,15 @@
 //! kinematic plant against the twin (`validate`), controller comparisons
 //! (`compare`), parameter sweeps (`sweep`), replays of recorded runs
 //! (`replay`), calibration of the asset from them (`calibrate`), how well
-//! the twin predicts real robots (`fidelity`), the benchmark suite (`bench`)
+//! the twin predicts real robots (`fidelity`), the coordination θ-loop
+//! against its delay margins (`coordination`), the benchmark suite (`bench`)
 //! and the twin as a ROS 2 robot (`ros2_sim`). It imports
 //! every layer below it and never the command line.
 
 pub mod bench;
 pub mod calibrate;
 pub mod compare;
+pub mod coordination;
 pub mod fidelity;
 pub mod replay;
 #[cfg(feature = "ros2")]
