@@ -16,8 +16,9 @@
 //! scenarios/calibration/), `--duration S` (17.25: half the square),
 //! `--difference gear_efficiency|com_z|slip_tyre|none` (gear_efficiency),
 //! `--seed S` (1), and the fit's `--horizon S` (1.5), `--max-iters N` (0),
-//! `--gauss-newton-iters N` (4) and `--consider KEY=STD,…|none|auto`
-//! (auto: with `--difference gear_efficiency`, the gearbox efficiency with
+//! `--gauss-newton-iters N` (4) and `--consider KEY=STD,…|none|auto|asset`
+//! (asset: also every key with the σ its provenance states, as calibrate
+//! does by default; auto: with `--difference gear_efficiency`, the gearbox efficiency with
 //! the RMS error of the asset's value over the robots, η₀ √E[(1 − k)²] for
 //! the factor k uniform on [0.75, 0.9], 0.126 for the asset's 0.7; none
 //! otherwise).
@@ -416,10 +417,14 @@ fn main() -> Result<()> {
     let keys = parse_keys(&[KEYS.join(",")]).map_err(anyhow::Error::msg)?;
     let mut fit_opts = a.opts.clone();
     let consider = consider_setting(&a, &nominal);
-    if consider != "none" {
-        fit_opts.consider = parse_consider(std::slice::from_ref(&consider), &keys)
-            .map_err(|e| anyhow::anyhow!("--consider: {e}"))?;
-    }
+    // The study considers what `--consider` names; `asset` adds every key
+    // with the σ its provenance states (calibrate's default).
+    let items: Vec<String> = consider.split(',').map(str::to_string).collect();
+    fit_opts.consider_asset = items.iter().any(|i| i.trim() == "asset");
+    let given: Vec<String> = items.into_iter().filter(|i| i.trim() != "asset").collect();
+    fit_opts.consider = parse_consider(&given, &keys)
+        .map_err(|e| anyhow::anyhow!("--consider: {e}"))?
+        .keys;
     time_jackknife();
     let t0 = Instant::now();
     let study = Study {

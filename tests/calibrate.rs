@@ -101,6 +101,40 @@ fn identifiability_recovers_a_hidden_asset_from_the_shipped_schedules() {
         fitted.latency
     );
     assert!(cal.not_identifiable.is_empty(), "{report}");
+    // With the default consider (every unfitted key at the σ the asset
+    // states) each 95 % interval holds the hidden robot's value. The
+    // jackknife alone misses the resistance: measured 4.917 Ω ± 0.113 for
+    // a true 5.2 (−5.4 %, 2.5 σ), a bias every segment shares.
+    let truth = [rl, rr, b, resistance, 0.02];
+    for (p, t) in cal.parameters.iter().zip(truth) {
+        let (s, c) = (p.std.unwrap(), p.std_consider.unwrap());
+        assert!(
+            (p.fitted - t).abs() <= 1.96 * s,
+            "{}: {} vs the truth {t}, ± {s}\n{report}",
+            p.key,
+            p.fitted
+        );
+        assert!(c > 0.0 && c <= s, "{}: considered σ {c} of {s}", p.key);
+    }
+    let r = &cal.parameters[3];
+    let jackknife_only = (r.std.unwrap().powi(2) - r.std_consider.unwrap().powi(2)).sqrt();
+    assert!(
+        (r.fitted - resistance).abs() > 1.96 * jackknife_only,
+        "the jackknife alone covers the resistance: ± {jackknife_only}\n{report}"
+    );
+    // The report lists every considered key, each at the asset's σ.
+    let considered: Vec<&str> = cal.considered.iter().map(|c| c.key.as_str()).collect();
+    for (key, _) in model.robot.values() {
+        let fitted = cal.parameters.iter().any(|p| p.key == key);
+        let sigma = model.robot.uncertainty(key).unwrap_or(0.0);
+        let counted = key.ends_with("encoder_ticks_per_rev");
+        assert_eq!(
+            considered.contains(&key),
+            !fitted && sigma > 0.0 && !counted,
+            "{key}: {considered:?}"
+        );
+    }
+    assert!(cal.considered.iter().all(|c| c.from_asset));
     // The replay error after calibration is near the noise floor: √2 σ for a 2D position.
     let floor = std::f64::consts::SQRT_2 * sigma;
     assert!(cal.after.rms_position_m < 1.5 * floor, "{report}");
@@ -111,9 +145,9 @@ fn identifiability_recovers_a_hidden_asset_from_the_shipped_schedules() {
     // The noise floor the logs show is the one put in.
     let est = cal.noise_floor_m.unwrap();
     assert!(rel(est, floor) < 0.1, "noise floor {est} vs {floor}");
-    // Standard deviations exist and are small against the values.
+    // The jackknife's standard deviations are small against the values.
     for p in &cal.parameters {
-        let s = p.std.unwrap_or(f64::INFINITY);
+        let s = (p.std.unwrap().powi(2) - p.std_consider.unwrap().powi(2)).sqrt();
         assert!(
             s < 0.05 * p.value.abs().max(0.01),
             "{}: ± {s}\n{report}",
@@ -205,6 +239,41 @@ fn run_log_calibrate_and_replay_work_end_to_end_on_the_command_line() {
     );
     assert!((asset.geometry.wheel_separation / 0.1778 - 1.0).abs() < 0.01);
     posterior_reads_back_the_report(&dir, &v);
+    // By default every unfitted key whose σ the asset states is considered,
+    // and the calibrated asset states each fitted key's σ, the report's std
+    // (which a later calibration then considers in turn).
+    let considered = v["considered"].as_array().unwrap();
+    assert!(
+        considered.len() > 15 && considered.iter().all(|c| c["from_asset"] == true),
+        "{v}"
+    );
+    let sigma = asset.uncertainty("geometry.wheel_separation").unwrap();
+    let std = v["parameters"][0]["std"].as_f64().unwrap();
+    assert!((sigma / std - 1.0).abs() < 1e-3, "{sigma} vs {std}");
+    // `--consider none`: the jackknife alone, narrower.
+    let none = json_of(bin().current_dir(&dir).args([
+        "calibrate",
+        "out/log.csv",
+        "--fit",
+        "wheel_separation,motor.resistance",
+        "--consider",
+        "none",
+        "--out",
+        "out/none.toml",
+        "--json",
+    ]));
+    assert!(none["considered"].as_array().unwrap().is_empty(), "{none}");
+    let r_std = |v: &serde_json::Value| v["parameters"][1]["std"].as_f64().unwrap();
+    assert!(
+        r_std(&none) < r_std(&v),
+        "{} vs {}",
+        r_std(&none),
+        r_std(&v)
+    );
+    assert_eq!(
+        none["parameters"][1]["fitted"],
+        v["parameters"][1]["fitted"]
+    );
     let v = json_of(
         bin()
             .current_dir(&dir)
@@ -493,7 +562,10 @@ fn a_considered_gearbox_carries_the_bias_no_segment_shows() {
     };
     let fit = |consider: &str| {
         let mut o = opts.clone();
-        o.consider = calibrate::parse_consider(&[consider.into()], &keys).unwrap();
+        o.consider = calibrate::parse_consider(&[consider.into()], &keys)
+            .unwrap()
+            .keys;
+        o.consider_asset = false;
         calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, o)
             .unwrap()
             .0
@@ -513,17 +585,19 @@ fn a_considered_gearbox_carries_the_bias_no_segment_shows() {
         r.fitted
     );
     assert!(err <= 1.96 * s, "error {err} vs ± {s}\n{report}");
-    // The gearbox dominates R's ± and barely moves the separation: B's
-    // considered σ, relative to B, is under a twentieth of R's (measured:
-    // 0.25 % against 21 %). Its share of B's own variance is no measure of
-    // that: since the restarts start on the wheel-speed loop's grid (4b1f6bd),
-    // B's jackknife σ is small, so even a small considered σ takes most of it.
-    let share = |p: &calibrate::Fitted| (p.std_consider.unwrap() / p.std.unwrap()).powi(2);
+    // The considered σ is the shift the wrong efficiency makes: the fit's
+    // sensitivity S to η (one forward difference over one σ) times the
+    // truth's offset δη = 0.525 − 0.7 predicts R's bias, an independent
+    // measure (measured: 0.536 Ω predicted against 0.519 Ω, 3 % apart; the
+    // tangent at 1 % of η, the central difference before, said 40 % more).
+    let s_eta = r.std_consider.unwrap() / 0.126;
+    let predicted = s_eta * (0.7 - 0.7 * 0.75);
     assert!(
-        share(r) > 0.5,
-        "R: {} of the variance considered\n{report}",
-        share(r)
+        (predicted / err - 1.0).abs() < 0.2,
+        "S δη = {predicted} against the bias {err}\n{report}"
     );
+    // The gearbox barely moves the separation: B's considered σ, relative
+    // to B, is under a twentieth of R's (measured: 0.02 % against 9 %).
     let relative = |p: &calibrate::Fitted, truth: f64| p.std_consider.unwrap() / truth;
     let (b_true, r_true) = (0.1778, 4.4);
     assert!(
@@ -558,8 +632,8 @@ fn calibrate_refuses_a_bad_consider_list() {
     for (consider, msg) in [
         ("resistance=0.1", "either fitted or considered"),
         ("gear_efficiency", "give a key and its standard deviation"),
-        ("gear_efficiency=-1", "finite number > 0"),
-        ("gear_efficiency=1e309", "finite number > 0"),
+        ("gear_efficiency=-1", "finite number ≥ 0"),
+        ("gear_efficiency=1e309", "finite number ≥ 0"),
     ] {
         fails_with(
             bin()

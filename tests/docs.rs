@@ -334,6 +334,39 @@ fn the_scenarios_table_of_ranges_is_the_registry() {
     );
 }
 
+/// The table of the shipped assets' values and uncertainties in
+/// docs/scenarios.md is the assets'; with `GARCIA_TWIN_UPDATE_DOCS=1` the
+/// test rewrites it instead.
+#[test]
+fn the_scenarios_table_of_asset_values_is_the_assets() {
+    use garcia_twin::io::markdown::{ASSET_TABLE_BEGIN, ASSET_TABLE_END, asset_table};
+    use garcia_twin::io::{atomic_file, markdown};
+    use garcia_twin::model::robot::Robot;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let robots: Vec<Robot> = ["garcia", "create", "turtlebot3_burger"]
+        .iter()
+        .map(|n| Robot::load(&root.join(format!("assets/{n}.toml"))).unwrap())
+        .collect();
+    let path = root.join("docs/scenarios.md");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let table = asset_table(&robots);
+    // Every cell states a σ: no shipped value leaves its uncertainty out.
+    assert!(!table.contains("± ?"), "{table}");
+    if std::env::var_os("GARCIA_TWIN_UPDATE_DOCS").is_some() {
+        let new =
+            markdown::replace_between(&text, ASSET_TABLE_BEGIN, ASSET_TABLE_END, &table).unwrap();
+        atomic_file::write(&path, new.as_bytes()).unwrap();
+        return;
+    }
+    let current = markdown::between(&text, ASSET_TABLE_BEGIN, ASSET_TABLE_END).unwrap();
+    assert_eq!(
+        current,
+        table.trim(),
+        "docs/scenarios.md: the table of asset values is stale; \
+         GARCIA_TWIN_UPDATE_DOCS=1 cargo test --release --test docs rewrites it"
+    );
+}
+
 /// The release profile's lowered opt-levels (Cargo.toml, docs/speed.md#building)
 /// name crates that are in the build, and never one that the simulation runs
 /// per step: a renamed crate would silently stop being lowered, and a

@@ -22,10 +22,12 @@ pub struct CalibrateArgs {
     /// `motor.resistance`, …) and `sensor.latency`, `physics.friction`.
     #[arg(long, required = true, value_delimiter = ',', value_name = "KEYS")]
     pub fit: Vec<String>,
-    /// Keys held at the asset's values but uncertain, each with its
-    /// standard deviation in the key's unit, comma separated
-    /// (`motor.gear_efficiency=0.1`): their uncertainty enters the fitted
-    /// parameters' ± through the fit's sensitivity to them.
+    /// Keys held at the asset's values but uncertain: by default every
+    /// unfitted asset key whose provenance states its standard deviation
+    /// (`± σ unit`); `KEY=STD` (in the key's unit, comma separated) sets
+    /// or replaces one key's (0: not considered), `none` drops the asset's.
+    /// Their uncertainty enters the fitted parameters' ± through the fit's
+    /// sensitivity to them.
     #[arg(long, value_delimiter = ',', value_name = "KEY=STD")]
     pub consider: Vec<String>,
     #[command(flatten)]
@@ -76,7 +78,8 @@ fn fit_options(
         max_iters: a.max_iters,
         gauss_newton_iters: a.gauss_newton_iters,
         stop: Some(stop),
-        consider,
+        consider: consider.keys,
+        consider_asset: !consider.none,
     };
     Ok((params, opts))
 }

@@ -68,6 +68,41 @@ pub fn registry_table() -> String {
     out
 }
 
+/// Marker lines around the generated table of the shipped assets' values in `docs/scenarios.md`.
+pub const ASSET_TABLE_BEGIN: &str =
+    "<!-- asset-table:begin (generated: garcia_twin::io::markdown::asset_table) -->";
+/// See [`ASSET_TABLE_BEGIN`].
+pub const ASSET_TABLE_END: &str = "<!-- asset-table:end -->";
+
+/// The assets' numeric values as the docs print them: one row per asset
+/// key of the registry that one of `robots` sets, one column per robot,
+/// each cell `value ± σ` (the σ its provenance states, `± ?` where it
+/// states none; `–` where the robot leaves the key unset).
+pub fn asset_table(robots: &[crate::model::robot::Robot]) -> String {
+    let mut out = String::from("| key | unit |");
+    for r in robots {
+        out += &format!(" {} |", r.name);
+    }
+    out += &format!("\n|---|---|{}\n", "---|".repeat(robots.len()));
+    for p in PARAMS.iter().filter(|p| p.home == Home::Asset) {
+        if robots.iter().all(|r| r.value(p.key).is_none()) {
+            continue;
+        }
+        let unit = if p.unit.is_empty() { "–" } else { p.unit };
+        out += &format!("| `{}` | {unit} |", p.key);
+        for r in robots {
+            let set = r.values().iter().any(|(k, _)| *k == p.key);
+            out += &match (set, r.value(p.key), r.uncertainty(p.key)) {
+                (true, Some(v), Some(s)) => format!(" {} ± {} |", fmt_value(v), fmt_value(s)),
+                (true, Some(v), None) => format!(" {} ± ? |", fmt_value(v)),
+                _ => " – |".to_string(),
+            };
+        }
+        out += "\n";
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

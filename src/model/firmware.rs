@@ -59,6 +59,17 @@ impl Firmware {
         Ok(())
     }
 
+    /// The field of `leaf` (`wheel_radius`), `None` for an unset limit.
+    pub(crate) fn field_mut(&mut self, leaf: &str) -> Option<&mut f64> {
+        Some(match leaf {
+            "wheel_radius" => &mut self.wheel_radius,
+            "wheel_separation" => &mut self.wheel_separation,
+            "max_wheel_speed" => &mut self.max_wheel_speed,
+            "max_acceleration" => self.max_acceleration.as_mut()?,
+            _ => return None,
+        })
+    }
+
     /// Every numeric value under its registry key; optional ones only when given.
     pub fn values(&self) -> Vec<(&'static str, f64)> {
         let mut out = vec![

@@ -220,6 +220,58 @@ const PROVENANCE_FIELDS: [(&str, &[&str]); 5] = [
     ),
 ];
 
+/// The 1σ uncertainty that the provenance string `text` of registry key
+/// `key` states: its last `± σ unit` (`"sourced: datasheet, ± 0.0005 m"`,
+/// as a calibrated asset writes it), σ one standard deviation in the
+/// registry's unit of the key (none for a pure number). `Ok(None)` when the
+/// string states none or `± unknown`; the reason in words when σ is not a
+/// number, not finite, negative, larger than the key's whole hard range, or
+/// in another unit.
+pub fn stated_uncertainty(key: &str, text: &str) -> Result<Option<f64>, String> {
+    let Some(at) = text.rfind('±') else {
+        return Ok(None);
+    };
+    let rest = text[at + '±'.len_utf8()..].trim();
+    if rest == "unknown" {
+        return Ok(None);
+    }
+    let (number, unit) = rest.split_once(char::is_whitespace).unwrap_or((rest, ""));
+    let (unit, param) = (unit.trim(), crate::model::registry::find(key));
+    let want = param.map_or("", |p| p.unit);
+    let example = if want.is_empty() {
+        String::new()
+    } else {
+        format!(" {want}")
+    };
+    let sigma: f64 = number.parse().map_err(|_| {
+        format!(
+            "the uncertainty after `±` must be a number in the key's unit \
+             (`± 0.01{example}`), got `± {rest}`"
+        )
+    })?;
+    if !(sigma.is_finite() && sigma >= 0.0) {
+        return Err(format!(
+            "the uncertainty `± {rest}` must be a finite number ≥ 0 (one standard deviation)"
+        ));
+    }
+    if unit != want {
+        return Err(if want.is_empty() {
+            format!("the uncertainty `± {rest}` of a pure number takes no unit")
+        } else {
+            format!("the uncertainty `± {rest}` must be in {want}, the registry's unit of the key")
+        });
+    }
+    if let Some(p) = param
+        && sigma > p.max.value - p.min.value
+    {
+        return Err(format!(
+            "the uncertainty `± {rest}` is wider than every value the key can take ({}{example})",
+            p.range_text()
+        ));
+    }
+    Ok(Some(sigma))
+}
+
 /// One provenance entry `k = v` of `[section.provenance]`: it names a
 /// parameter of the table and says where the value comes from.
 fn check_provenance(
@@ -233,7 +285,11 @@ fn check_provenance(
     if !fields.contains(&k) {
         return Err(c.err(&key, format!("`{k}` is not a parameter of [{section}]")));
     }
-    let ok = v == "measured"
+    // "measured" alone, or with its details and tolerance ("measured: caliper, ± 0.0002 m").
+    let measured = v
+        .strip_prefix("measured")
+        .is_some_and(|rest| rest.is_empty() || rest.starts_with([':', ',']));
+    let ok = measured
         || v.starts_with("sourced:")
         || v.starts_with("estimated:")
         || v.starts_with("calibrated:");
@@ -243,6 +299,7 @@ fn check_provenance(
             "must be \"measured\", \"sourced: …\", \"estimated: …\" or \"calibrated: …\"",
         ));
     }
+    stated_uncertainty(&format!("{section}.{k}"), v).map_err(|r| c.err(&key, r))?;
     Ok(())
 }
 
@@ -514,9 +571,110 @@ impl Robot {
         for (section, fields, prov) in tables {
             for (k, v) in prov {
                 check_provenance(c, section, fields, k, v)?;
+                let full = format!("{section}.{k}");
+                if stated_uncertainty(&full, v).ok().flatten().is_none() {
+                    continue;
+                }
+                // An optional value left unset (or unset by a scenario, as
+                // an ideal encoder is) keeps its σ unused.
+                if crate::model::registry::find(&full).is_none() {
+                    let why = "states an uncertainty, but the parameter is not a number";
+                    return Err(c.err(&format!("{section}.provenance.{k}"), why));
+                }
             }
         }
         Ok(())
+    }
+
+    /// The provenance string of registry key `key` (`motor.resistance`), if the asset gives one.
+    pub fn provenance(&self, key: &str) -> Option<&str> {
+        let (section, leaf) = key.split_once('.')?;
+        let table = match section {
+            "firmware" => &self.firmware.as_ref()?.provenance,
+            _ => {
+                let i = PROVENANCE_FIELDS.iter().position(|(s, _)| *s == section)?;
+                self.provenance_tables()[i]
+            }
+        };
+        table.get(leaf).map(String::as_str)
+    }
+
+    /// The 1σ uncertainty of `key` that its provenance states (`± σ unit`,
+    /// see [`stated_uncertainty`]); `None` when it states none.
+    pub fn uncertainty(&self, key: &str) -> Option<f64> {
+        stated_uncertainty(key, self.provenance(key)?)
+            .ok()
+            .flatten()
+    }
+
+    /// The value of registry key `key` ([`Robot::values`]); a wheel's own
+    /// radius falls back to `wheel_radius`, as [`Geometry::wheel_radii`] does.
+    pub fn value(&self, key: &str) -> Option<f64> {
+        match key {
+            "geometry.wheel_radius_left" => Some(self.wheel_radii()[0]),
+            "geometry.wheel_radius_right" => Some(self.wheel_radii()[1]),
+            _ => self
+                .values()
+                .into_iter()
+                .find(|(k, _)| *k == key)
+                .map(|(_, v)| v),
+        }
+    }
+
+    /// Set registry key `key` to `v`, unchecked (call [`Robot::validate`]);
+    /// false for a key the asset does not hold as a number (a count, an
+    /// unset optional value other than a wheel's own radius).
+    pub fn set_value(&mut self, key: &str, v: f64) -> bool {
+        match key {
+            "geometry.wheel_radius_left" => self.geometry.wheel_radius_left = Some(v),
+            "geometry.wheel_radius_right" => self.geometry.wheel_radius_right = Some(v),
+            _ => match self.field_mut(key) {
+                Some(f) => *f = v,
+                None => return false,
+            },
+        }
+        true
+    }
+
+    /// The field of a numeric key that is always (or, optional, now) set.
+    fn field_mut(&mut self, key: &str) -> Option<&mut f64> {
+        let (g, m, w, mo, l) = (
+            &mut self.geometry,
+            &mut self.inertia,
+            &mut self.wheels,
+            &mut self.motor,
+            &mut self.wheel_speed_loop,
+        );
+        Some(match key.split_once('.')? {
+            ("geometry", "wheel_radius") => &mut g.wheel_radius,
+            ("geometry", "wheel_separation") => &mut g.wheel_separation,
+            ("geometry", "length") => &mut g.length,
+            ("geometry", "width") => &mut g.width,
+            ("geometry", "axle_to_nose") => &mut g.axle_to_nose,
+            ("geometry", "height") => &mut g.height,
+            ("inertia", "mass") => &mut m.mass,
+            ("inertia", "yaw_inertia") => &mut m.yaw_inertia,
+            ("inertia", "com_x") => &mut m.com_x,
+            ("inertia", "com_y") => &mut m.com_y,
+            ("inertia", "com_z") => &mut m.com_z,
+            ("wheels", "wheel_inertia") => &mut w.wheel_inertia,
+            ("wheels", "caster_x") => &mut w.caster_x,
+            ("wheels", "caster_rolling_resistance") => &mut w.caster_rolling_resistance,
+            ("wheels", "max_wheel_speed") => &mut w.max_wheel_speed,
+            ("motor", "battery_voltage") => &mut mo.battery_voltage,
+            ("motor", "resistance") => &mut mo.resistance,
+            ("motor", "torque_constant") => &mut mo.torque_constant,
+            ("motor", "gear_ratio") => &mut mo.gear_ratio,
+            ("motor", "gear_efficiency") => &mut mo.gear_efficiency,
+            ("motor", "rotor_inertia") => &mut mo.rotor_inertia,
+            ("motor", "viscous_friction") => &mut mo.viscous_friction,
+            ("motor", "current_limit") => mo.current_limit.as_mut()?,
+            ("wheel_speed_loop", "rate_hz") => &mut l.rate_hz,
+            ("wheel_speed_loop", "kp") => &mut l.kp,
+            ("wheel_speed_loop", "ki") => &mut l.ki,
+            ("firmware", leaf) => self.firmware.as_mut()?.field_mut(leaf)?,
+            _ => return None,
+        })
     }
 
     /// Values that are valid but implausible for a small robot, each naming
@@ -567,5 +725,122 @@ impl Robot {
         // Steady state: η k (V − k ω)/R = b ω  →  ω = η k V / (η k² + b R).
         m.gear_efficiency * k * m.battery_voltage
             / (m.gear_efficiency * k * k + m.viscous_friction * m.resistance)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped() -> Vec<Robot> {
+        let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets"));
+        let mut out = Vec::new();
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                out.push(Robot::load(&p).unwrap_or_else(|e| panic!("{e}")));
+            }
+        }
+        assert!(out.len() >= 3, "{} assets", out.len());
+        out
+    }
+
+    #[test]
+    fn every_value_of_every_shipped_asset_states_its_uncertainty() {
+        for r in shipped() {
+            for (key, v) in r.values() {
+                let s = r.uncertainty(key);
+                let s = s.unwrap_or_else(|| panic!("{}: {key} states no ± σ", r.source.display()));
+                // An estimate is never exact.
+                let estimated = r.provenance(key).unwrap().starts_with("estimated:");
+                assert!(
+                    !estimated || s > 0.0,
+                    "{}: {key} = {v} is estimated, ± 0",
+                    r.source.display()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_bad_uncertainty_names_the_file_the_field_and_the_reason() {
+        let text = include_str!("../../assets/garcia.toml");
+        let good = "small 6 V gearmotor class, ± 1.5 Ω\"";
+        assert!(text.contains(good));
+        let path = Path::new("assets/garcia.toml");
+        for (bad, says) in [
+            ("± -1.5 Ω", "finite number ≥ 0"),
+            ("± NaN Ω", "finite number ≥ 0"),
+            ("± inf Ω", "finite number ≥ 0"),
+            ("± 1e308 Ω", "wider than every value the key can take"),
+            ("± 1.5 mΩ", "must be in Ω"),
+            ("± 1.5", "must be in Ω"),
+            ("± abc Ω", "must be a number"),
+        ] {
+            let t = text.replace(good, &format!("small 6 V gearmotor class, {bad}\""));
+            let e = Robot::from_toml(path, &t).unwrap_err().to_string();
+            assert!(
+                e.contains("assets/garcia.toml")
+                    && e.contains("motor.provenance.resistance")
+                    && e.contains(says),
+                "{bad}: {e}"
+            );
+        }
+        let eff = "estimated: spur gearbox, ± 0.1\"";
+        let e = Robot::from_toml(
+            path,
+            &text.replace(eff, "estimated: spur gearbox, ± 0.1 V\""),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("motor.provenance.gear_efficiency") && e.contains("takes no unit"),
+            "{e}"
+        );
+        let ff = "back-EMF feed-forward assumed on the motor module\"";
+        let e = Robot::from_toml(path, &text.replace(ff, "back-EMF feed-forward, ± 1\""))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("wheel_speed_loop.provenance.feedforward") && e.contains("not a number"),
+            "{e}"
+        );
+        // A key the asset leaves unset keeps its σ unused, but checked.
+        let prov = "[geometry.provenance]\nwheel_radius_left = \"measured: caliper, ± 0.0002 m\"\n";
+        let t = text.replace("[geometry.provenance]\n", prov);
+        assert!(Robot::from_toml(path, &t).is_ok());
+        let t = text.replace("[geometry.provenance]\n", &prov.replace("0.0002 m", "-1 m"));
+        assert!(Robot::from_toml(path, &t).is_err());
+        // `± unknown` (a calibration without a std) states none.
+        let t = text.replace(good, "small 6 V gearmotor class, ± unknown\"");
+        assert_eq!(
+            Robot::from_toml(path, &t)
+                .unwrap()
+                .uncertainty("motor.resistance"),
+            None
+        );
+        assert_eq!(Robot::garcia().uncertainty("motor.resistance"), Some(1.5));
+    }
+
+    #[test]
+    fn every_numeric_key_reads_back_what_set_value_writes() {
+        for mut r in shipped() {
+            let keys: Vec<&str> = r.values().into_iter().map(|(k, _)| k).collect();
+            for (i, key) in keys.iter().enumerate() {
+                let v = 0.5 + i as f64;
+                if *key == "wheel_speed_loop.encoder_ticks_per_rev" {
+                    assert!(!r.set_value(key, v), "a count is not set as a number");
+                    continue;
+                }
+                assert!(r.set_value(key, v), "{key}");
+                assert_eq!(r.value(key), Some(v), "{key}");
+            }
+            // Distinct fields: no later key overwrote an earlier one.
+            for (i, key) in keys.iter().enumerate() {
+                if *key != "wheel_speed_loop.encoder_ticks_per_rev" {
+                    assert_eq!(r.value(key), Some(0.5 + i as f64), "{key}");
+                }
+            }
+        }
     }
 }

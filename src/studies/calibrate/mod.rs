@@ -44,7 +44,7 @@ use rayon::prelude::*;
 use crate::io::run_log::Log;
 use crate::model::geometry::{Pose, wrap_angle};
 use crate::studies::replay::{PlantKind, Prepared, ReplaySpec, predict_restart};
-pub use params::{Consider, PARAMS, Param, parse_consider, parse_keys};
+pub use params::{Consider, ConsiderList, PARAMS, Param, parse_consider, parse_keys};
 
 /// Default segment length of the multiple shooting \[s\].
 pub const DEFAULT_HORIZON: f64 = 3.0;
@@ -70,9 +70,16 @@ pub struct Options {
     pub gauss_newton_iters: u64,
     /// Stop flag (Ctrl-C, SIGTERM), polled at every cost evaluation.
     pub stop: Option<&'static AtomicBool>,
-    /// Unfitted keys whose values are uncertain: their standard deviations
-    /// enter the fitted ones' ([`uncertainty::consider`]; two more replays each).
+    /// Unfitted keys whose values are uncertain, with their standard
+    /// deviations: these enter the fitted ones' ([`uncertainty::consider`];
+    /// one more replay each). Each replaces the asset's σ of its key (σ = 0:
+    /// the key is not considered).
     pub consider: Vec<Consider>,
+    /// Also consider every other unfitted numeric asset key whose
+    /// provenance states its σ (`± σ unit`), so that the ± include what the
+    /// asset does not know ([`params::considered_keys`]); `--consider none`
+    /// turns it off.
+    pub consider_asset: bool,
 }
 
 impl Default for Options {
@@ -83,6 +90,7 @@ impl Default for Options {
             gauss_newton_iters: 10,
             stop: None,
             consider: Vec::new(),
+            consider_asset: true,
         }
     }
 }
@@ -183,6 +191,8 @@ pub struct Considered {
     pub value: f64,
     /// Its standard deviation, as given.
     pub std: f64,
+    /// The σ is the asset's (its provenance's `± σ unit`), not `--consider`'s.
+    pub from_asset: bool,
 }
 
 struct Problem<'a> {
@@ -518,28 +528,31 @@ fn starting_values(start: &ReplaySpec, params: &[Param]) -> Result<Vec<f64>> {
     Ok(p0)
 }
 
-/// The considered keys at their values in `start` (none of them fitted).
+/// The keys the fit considers ([`params::considered_keys`] of `opts`),
+/// checked (none fitted, each set in `start`), and as the report lists them.
 fn considered(
     start: &ReplaySpec,
     params: &[Param],
-    consider: &[Consider],
-) -> Result<Vec<Considered>> {
-    let mut considered = Vec::with_capacity(consider.len());
-    for c in consider {
-        if params.iter().any(|k| k.key == c.param.key) {
-            return Err(SettingError::ConsideredAndFitted(c.param.key.into()).into());
+    opts: &Options,
+) -> Result<(Vec<Consider>, Vec<Considered>)> {
+    let keys = params::considered_keys(&start.robot, params, &opts.consider, opts.consider_asset);
+    let mut considered = Vec::with_capacity(keys.len());
+    for c in &keys {
+        if params.iter().any(|k| k.key == c.key) {
+            return Err(SettingError::ConsideredAndFitted(c.key.into()).into());
         }
-        match c.param.get(start) {
+        match c.get(start) {
             Some(v) if v.is_finite() => considered.push(Considered {
-                key: c.param.key.into(),
-                unit: c.param.unit().into(),
+                key: c.key.into(),
+                unit: c.unit().into(),
                 value: v,
                 std: c.std,
+                from_asset: c.from_asset,
             }),
-            _ => return Err(SettingError::ConsideredUnset(c.param.key.into()).into()),
+            _ => return Err(SettingError::ConsideredUnset(c.key.into()).into()),
         }
     }
-    Ok(considered)
+    Ok((keys, considered))
 }
 
 /// The logs' files, as the report and messages name them.
@@ -736,7 +749,8 @@ pub fn calibrate(
     }
     check_options(logs, &opts)?;
     let p0 = starting_values(start, params)?;
-    let considered = considered(start, params, &opts.consider)?;
+    let (consider, considered) = considered(start, params, &opts)?;
+    let opts = Options { consider, ..opts };
     let mut problem = Problem::new(logs, start, params, p0.clone(), &opts)?;
     let before = problem.start_error(start)?;
 
@@ -814,32 +828,30 @@ struct Analysis {
     not_identifiable: Vec<Option<String>>,
 }
 
-/// ∂r/∂φ for a considered key at the fit `p` (`r0` the residuals there): a
-/// central difference over the key's finite-difference step, one-sided where
-/// a side leaves the key's hard range or its model does not run.
+/// ∂r/∂φ for a considered key at the fit `p` (`r0` the residuals there):
+/// one replay, a forward difference over one σ (the secant over the range
+/// the key is uncertain in, well above the encoders' and the clock's
+/// quantisation), backward where the forward side leaves the key's hard
+/// range, makes an invalid asset or does not run. A key that does not move
+/// the residuals at all gives an exact zero column.
 fn consider_column(
     problem: &Problem<'_>,
     p: &[f64],
     c: &Consider,
     r0: &[f64],
 ) -> Option<DVector<f64>> {
-    let v0 = c.param.get(problem.base)?;
-    let h = c.param.fd_step(v0);
-    let eval = |v: f64| {
-        let mut m = problem.model(p);
-        c.param.set(&mut m, v);
-        problem.residuals(&m).filter(|r| r.len() == r0.len())
-    };
-    let (lo, hi) = c.param.bounds(v0);
-    let up = (v0 + h <= hi).then(|| eval(v0 + h)).flatten();
-    let down = (v0 - h >= lo).then(|| eval(v0 - h)).flatten();
-    let col: Vec<f64> = match (down, up) {
-        (Some(a), Some(b)) => a.iter().zip(&b).map(|(a, b)| (b - a) / (2.0 * h)).collect(),
-        (None, Some(b)) => r0.iter().zip(&b).map(|(a, b)| (b - a) / h).collect(),
-        (Some(a), None) => a.iter().zip(r0).map(|(a, b)| (b - a) / h).collect(),
-        (None, None) => return None,
-    };
-    Some(DVector::from_vec(col))
+    let fitted = problem.model(p);
+    let v0 = c.get(&fitted)?;
+    for h in [c.std, -c.std] {
+        let Some(m) = c.moved(&fitted, v0 + h) else {
+            continue;
+        };
+        if let Some(r) = problem.residuals(&m).filter(|r| r.len() == r0.len()) {
+            let col = r.iter().zip(r0).map(|(b, a)| (b - a) / h).collect();
+            return Some(DVector::from_vec(col));
+        }
+    }
+    None
 }
 
 /// The central-difference Jacobian of the residuals at `p` (`m` rows, the
@@ -1055,31 +1067,61 @@ fn add_considered(
 ) -> Vec<Option<f64>> {
     let n = scale.len();
     let mut std_consider = vec![None; n];
-    let columns: Option<Vec<(DVector<f64>, f64)>> = problem
-        .consider
+    // A key whose replays all fail (both sides leave its range, or the
+    // model does not run) is left out and named, not the whole term.
+    let mut columns = Vec::with_capacity(problem.consider.len());
+    let mut failed = Vec::new();
+    for c in problem.consider {
+        match consider_column(problem, p, c, r0) {
+            Some(col) => columns.push((col, c.std)),
+            None => failed.push(c.key),
+        }
+    }
+    // Keys that move no residual at all (a footprint without obstacles, a
+    // limit never reached) add nothing: counted for the report.
+    let still = columns
         .iter()
-        .map(|c| Some((consider_column(problem, p, c, r0)?, c.std)))
-        .collect();
-    match columns.and_then(|cols| uncertainty::consider(js, &cols)) {
+        .filter(|(c, _)| c.iter().all(|x| *x == 0.0))
+        .count();
+    match uncertainty::consider(js, &columns) {
         Some(v) => {
             for i in 0..n {
                 let var = v[(i, i)].max(0.0) * scale[i] * scale[i];
                 std_consider[i] = Some(var.sqrt());
                 std[i] = std[i].map(|s: f64| (s * s + var).sqrt());
             }
-            let names: Vec<String> = problem
-                .consider
-                .iter()
-                .map(|c| format!("{} ± {}", c.param.key, crate::error::fmt_value(c.std)))
-                .collect();
-            *method += &format!(" + considered: {}", names.join(", "));
+            *method += &format!(" + considered: {}", considered_names(problem.consider));
+            if still > 0 {
+                *method += &format!(" ({still} of them move no residual)");
+            }
         }
-        None => {
-            *method += " (the considered keys' share could not be formed: \
-                        a replay with one of them moved failed)"
-        }
+        None => *method += " (the considered keys' share could not be formed)",
+    }
+    if !failed.is_empty() {
+        *method += &format!(
+            " (not considered, no replay with it moved ran: {})",
+            failed.join(", ")
+        );
     }
     std_consider
+}
+
+/// The considered keys as `std_method` names them: each with its σ, or,
+/// beyond three, their count (the report's `considered` lists them all).
+fn considered_names(consider: &[Consider]) -> String {
+    if consider.len() <= 3 {
+        let names: Vec<String> = consider
+            .iter()
+            .map(|c| format!("{} ± {}", c.key, crate::error::fmt_value(c.std)))
+            .collect();
+        return names.join(", ");
+    }
+    let asset = consider.iter().filter(|c| c.from_asset).count();
+    format!(
+        "{} keys ({asset} with the asset's σ, {} given)",
+        consider.len(),
+        consider.len() - asset
+    )
 }
 
 /// Jacobian, covariance and identifiability at the optimum `p`.

@@ -223,53 +223,193 @@ pub fn parse_keys(list: &[String]) -> Result<Vec<Param>, String> {
 /// 2004, §6.3). The fit assumes the value the model holds; if the truth is
 /// off by δ, the fitted parameters move by S δ, S the fit's sensitivity to
 /// it, and their covariance gains S σ² Sᵀ ([`super::uncertainty::consider`]).
+///
+/// Any numeric asset key can be considered (it is set on the model's robot,
+/// [`Robot::set_value`](crate::model::robot::Robot::set_value)), and the
+/// scenario keys [`PARAMS`] fits (`sensor.latency`, `physics.friction`);
+/// not a count (`encoder_ticks_per_rev`: its effect is a quantisation, not a slope).
 #[derive(Debug, Clone, Copy)]
 pub struct Consider {
-    pub param: Param,
+    /// The registry's key.
+    pub key: &'static str,
     /// 1σ of the key's value, in its unit.
     pub std: f64,
+    /// σ is the one the asset's provenance states (`± σ unit`), not `--consider`'s.
+    pub from_asset: bool,
 }
 
-/// Parse the considered keys: comma-separated `KEY=STD`, each key as
-/// [`parse_keys`] takes it and not one of `fit`, each STD (1σ, in the key's unit) a finite
-/// number > 0.
-pub fn parse_consider(list: &[String], fit: &[Param]) -> Result<Vec<Consider>, String> {
-    let mut out: Vec<Consider> = Vec::new();
+impl Consider {
+    /// The key's registry entry.
+    pub fn registry(&self) -> &'static registry::Param {
+        registry::find(self.key).expect("a considered key is a registry key")
+    }
+
+    /// SI unit, the registry's.
+    pub fn unit(&self) -> &'static str {
+        self.registry().unit
+    }
+
+    /// The scenario key's fittable entry (`None` for an asset key).
+    fn scenario_param(&self) -> Option<&'static Param> {
+        (self.registry().home == Home::Scenario)
+            .then(|| PARAMS.iter().find(|p| p.key == self.key))
+            .flatten()
+    }
+
+    /// The value in `m` (`None`: unset in the asset).
+    pub fn get(&self, m: &ReplaySpec) -> Option<f64> {
+        match self.scenario_param() {
+            Some(p) => p.get(m),
+            None => m.robot.value(self.key),
+        }
+    }
+
+    /// `m` with the key at `v`, if the model takes it (inside the key's hard
+    /// range, and an asset that still validates: a robot that tips over at
+    /// rest is no model to replay).
+    pub fn moved(&self, m: &ReplaySpec, v: f64) -> Option<ReplaySpec> {
+        if self.registry().refuse(v).is_some() {
+            return None;
+        }
+        let mut out = m.clone();
+        match self.scenario_param() {
+            Some(p) => p.set(&mut out, v),
+            None => {
+                if !out.robot.set_value(self.key, v) || out.robot.validate().is_err() {
+                    return None;
+                }
+            }
+        }
+        Some(out)
+    }
+}
+
+/// Numeric asset keys and the fittable scenario keys; not counts.
+fn considerable(p: &registry::Param) -> bool {
+    !p.integer && (p.home == Home::Asset || PARAMS.iter().any(|q| q.key == p.key))
+}
+
+/// A considered key as given: dotted, or the unambiguous last part of a key
+/// [`parse_keys`] takes, else of any considerable key.
+fn consider_key(k: &str) -> Result<&'static str, String> {
+    let all: Vec<&'static registry::Param> = registry::PARAMS
+        .iter()
+        .filter(|p| considerable(p))
+        .collect();
+    if let Some(p) = all.iter().find(|p| p.key == k) {
+        return Ok(p.key);
+    }
+    let fit: Vec<&Param> = PARAMS.iter().filter(|p| p.short() == k).collect();
+    if let [p] = fit.as_slice() {
+        return Ok(p.key);
+    }
+    let hits: Vec<&str> = all
+        .iter()
+        .filter(|p| p.key.rsplit('.').next() == Some(k))
+        .map(|p| p.key)
+        .collect();
+    match hits.as_slice() {
+        [key] => Ok(key),
+        [] => Err(format!(
+            "`{k}` is not a key calibrate can consider (a number of the asset, \
+             `sensor.latency` or `physics.friction`)"
+        )),
+        _ => Err(format!(
+            "`{k}` is ambiguous ({}): give the dotted key",
+            hits.join(", ")
+        )),
+    }
+}
+
+/// What `--consider` asks for.
+#[derive(Debug, Clone, Default)]
+pub struct ConsiderList {
+    /// `none` was given: no key is considered with the asset's σ.
+    pub none: bool,
+    /// `KEY=STD` given, each replacing the asset's σ of its key (0: not considered).
+    pub keys: Vec<Consider>,
+}
+
+/// Parse the considered keys: comma-separated `KEY=STD`, each key dotted or
+/// its unambiguous last part and not one of `fit`, each STD (1σ, in the
+/// key's unit) a finite number ≥ 0 (0: not considered); `none` turns off
+/// the asset's σ ([`super::Options::consider_asset`]).
+pub fn parse_consider(list: &[String], fit: &[Param]) -> Result<ConsiderList, String> {
+    let mut out = ConsiderList::default();
     for raw in list.iter().flat_map(|s| s.split(',')) {
         let item = raw.trim();
         if item.is_empty() {
             continue;
         }
+        if item == "none" {
+            out.none = true;
+            continue;
+        }
         let Some((k, v)) = item.split_once('=') else {
             return Err(format!(
-                "`{item}`: give a key and its standard deviation, as `motor.gear_efficiency=0.1`"
+                "`{item}`: give a key and its standard deviation, as `motor.gear_efficiency=0.1`, \
+                 or `none`"
             ));
         };
-        let param = parse_keys(&[k.trim().to_string()])?[0];
+        let key = consider_key(k.trim())?;
         let std: f64 = v.trim().parse().map_err(|_| {
             format!(
                 "`{item}`: the standard deviation must be a number, got `{}`",
                 v.trim()
             )
         })?;
-        if !(std.is_finite() && std > 0.0) {
+        if !(std.is_finite() && std >= 0.0) {
             return Err(format!(
-                "`{item}`: the standard deviation must be a finite number > 0, got {}",
+                "`{item}`: the standard deviation must be a finite number ≥ 0 (0: not \
+                 considered), got {}",
                 crate::error::fmt_value(std)
             ));
         }
-        if fit.iter().any(|p| p.key == param.key) {
+        if fit.iter().any(|p| p.key == key) {
             return Err(format!(
-                "`{}` is fitted: a key is either fitted or considered, not both",
-                param.key
+                "`{key}` is fitted: a key is either fitted or considered, not both"
             ));
         }
-        if out.iter().any(|c| c.param.key == param.key) {
-            return Err(format!("`{}` is given twice", param.key));
+        if out.keys.iter().any(|c| c.key == key) {
+            return Err(format!("`{key}` is given twice"));
         }
-        out.push(Consider { param, std });
+        out.keys.push(Consider {
+            key,
+            std,
+            from_asset: false,
+        });
     }
     Ok(out)
+}
+
+/// The keys a fit of `fit` on `robot` considers: `given`'s (σ > 0), then,
+/// with `asset`, every other numeric asset key that is not fitted, not a
+/// count, and whose provenance states a σ > 0, in the asset's order.
+pub fn considered_keys(
+    robot: &crate::model::robot::Robot,
+    fit: &[Param],
+    given: &[Consider],
+    asset: bool,
+) -> Vec<Consider> {
+    let mut out: Vec<Consider> = given.iter().filter(|c| c.std > 0.0).copied().collect();
+    if !asset {
+        return out;
+    }
+    for (key, _) in robot.values() {
+        let skip = fit.iter().any(|p| p.key == key)
+            || given.iter().any(|c| c.key == key)
+            || registry::find(key).is_none_or(|p| !considerable(p));
+        if let (false, Some(std)) = (skip, robot.uncertainty(key))
+            && std > 0.0
+        {
+            out.push(Consider {
+                key,
+                std,
+                from_asset: true,
+            });
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -279,22 +419,85 @@ mod tests {
     #[test]
     fn considered_keys_parse_and_bad_ones_are_named() {
         let fit = parse_keys(&["motor.resistance".into()]).unwrap();
-        let c = parse_consider(&["gear_efficiency=0.1, inertia.mass = 0.05".into()], &fit).unwrap();
-        assert_eq!(c.len(), 2);
-        assert_eq!((c[0].param.key, c[0].std), ("motor.gear_efficiency", 0.1));
-        assert_eq!((c[1].param.key, c[1].std), ("inertia.mass", 0.05));
+        let c = parse_consider(
+            &["gear_efficiency=0.1, inertia.mass = 0.05,com_z=0,none".into()],
+            &fit,
+        )
+        .unwrap();
+        assert!(c.none);
+        let got: Vec<(&str, f64)> = c.keys.iter().map(|c| (c.key, c.std)).collect();
+        assert_eq!(
+            got,
+            [
+                ("motor.gear_efficiency", 0.1),
+                ("inertia.mass", 0.05),
+                ("inertia.com_z", 0.0)
+            ]
+        );
+        assert!(!parse_consider(&["mass=1".into()], &fit).unwrap().none);
         for (bad, says) in [
             ("gear_efficiency", "give a key and its standard deviation"),
             ("gear_efficiency=abc", "must be a number"),
-            ("gear_efficiency=-0.1", "finite number > 0"),
-            ("gear_efficiency=NaN", "finite number > 0"),
+            ("gear_efficiency=-0.1", "finite number ≥ 0"),
+            ("gear_efficiency=NaN", "finite number ≥ 0"),
+            ("gear_efficiency=1e309", "finite number ≥ 0"),
             ("resistance=0.1", "either fitted or considered"),
             ("mass=1,mass=2", "twice"),
-            ("nope=1", "`nope` is not a parameter"),
+            ("nope=1", "`nope` is not a key calibrate can consider"),
+            (
+                "encoder_ticks_per_rev=1",
+                "not a key calibrate can consider",
+            ),
+            ("max_wheel_speed=0.1", "ambiguous"),
         ] {
             let e = parse_consider(&[bad.into()], &fit).unwrap_err();
             assert!(e.contains(says), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn the_asset_default_considers_every_unfitted_key_with_a_stated_sigma() {
+        let robot = crate::model::robot::Robot::garcia();
+        let fit = parse_keys(&["wheel_separation,motor.resistance".into()]).unwrap();
+        let given = parse_consider(&["gear_efficiency=0.3,mass=0".into()], &fit)
+            .unwrap()
+            .keys;
+        let c = considered_keys(&robot, &fit, &given, true);
+        let keys: Vec<&str> = c.iter().map(|c| c.key).collect();
+        // The override first, with its σ; the fitted keys, the dropped mass
+        // and the count never; every other key the asset states a σ > 0 for.
+        assert_eq!(
+            (c[0].key, c[0].std, c[0].from_asset),
+            ("motor.gear_efficiency", 0.3, false)
+        );
+        for k in [
+            "geometry.wheel_separation",
+            "motor.resistance",
+            "inertia.mass",
+            "wheel_speed_loop.encoder_ticks_per_rev",
+        ] {
+            assert!(!keys.contains(&k), "{k} considered: {keys:?}");
+        }
+        for (key, _) in robot.values().into_iter().filter(|(k, _)| *k != c[0].key) {
+            let sigma = robot.uncertainty(key).unwrap_or(0.0);
+            let expected = sigma > 0.0
+                && ![
+                    "geometry.wheel_separation",
+                    "motor.resistance",
+                    "inertia.mass",
+                    "wheel_speed_loop.encoder_ticks_per_rev",
+                ]
+                .contains(&key);
+            let found = c.iter().find(|c| c.key == key);
+            assert_eq!(found.is_some(), expected, "{key}");
+            if let Some(f) = found {
+                assert_eq!((f.std, f.from_asset), (sigma, true), "{key}");
+            }
+        }
+        assert!(c.len() > 15, "{keys:?}");
+        // `none`: only the given keys.
+        let only = considered_keys(&robot, &fit, &given, false);
+        assert_eq!(only.len(), 1);
     }
 
     #[test]
