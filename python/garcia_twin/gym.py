@@ -53,6 +53,14 @@ draws each registry key uniformly from its range for every episode of every sub-
 from a ChaCha8 stream keyed by (seed, sub-env index, episode number): the same seed
 gives the same episodes on any number of threads. The drawn values are in
 ``info["randomized"]``.
+
+``randomize="out/robot.posterior.toml"`` (the posterior ``calibrate --out out/robot.toml``
+writes) draws each episode's keys from the calibration's posterior instead: a
+multivariate normal truncated to the keys' hard ranges, written into the episode's
+scenario and robot asset as a sweep's ``design = "posterior"`` writes a variant. Episode
+e of sub-env k under seed s is ``Posterior::draw_at(s, k · 2⁴⁴ + e)``: the same seed
+gives the same robots, and sub-env k's robots do not depend on the number of sub-envs
+or threads. ``posterior()`` returns the file's keys, mean and covariance.
 """
 
 from __future__ import annotations
@@ -106,7 +114,7 @@ def _native_env(scenario, num_envs, *, model, action, lookahead, off_path_limit,
         lookahead=None if lookahead is None else [float(x) for x in lookahead],
         off_path_limit=float(off_path_limit),
         weights=weights,
-        randomize=randomize,
+        randomize=os.fspath(randomize) if isinstance(randomize, os.PathLike) else randomize,
         num_threads=num_threads,
         seed=seed,
         keep_trace=keep_trace,
@@ -123,7 +131,8 @@ class VectorPathFollowEnv(VectorEnv):
     num_threads=None, seed=None, teacher=False)``: ``scenario`` is a path or a
     ``Scenario`` (default: the paper's); ``num_threads`` the threads that step it, the
     caller's among them (default: one per core); ``seed`` the draws' seed until
-    ``reset(seed=…)`` (default the scenario's); ``teacher=True`` runs the scenario's own law alongside, whose normalised
+    ``reset(seed=…)`` (default the scenario's); ``randomize`` a dict of ranges or the
+    path of a calibration's ``FILE.posterior.toml`` (see the module's docstring); ``teacher=True`` runs the scenario's own law alongside, whose normalised
     commands ``law_actions()`` gives (for baselines and imitation).
 
     ``info`` holds arrays of length N: ``episode_index`` (each sub-env's episode number;
@@ -158,6 +167,15 @@ class VectorPathFollowEnv(VectorEnv):
     def native(self):
         """The native engine (``garcia_twin._native.VecPathFollow``)."""
         return self._native
+
+    def posterior(self) -> dict | None:
+        """With ``randomize="FILE.posterior.toml"``: ``{"keys": [...], "mean": (k,) array,
+        "covariance": (k, k) array}`` of the file (SI units); else None."""
+        p = self._native.posterior()
+        if p is None:
+            return None
+        keys, mean, cov = p
+        return {"keys": list(keys), "mean": np.asarray(mean), "covariance": np.asarray(cov)}
 
     def _info(self) -> dict[str, Any]:
         n = self._native

@@ -63,6 +63,13 @@ impl Document {
             .or_else(|| self.doc.get_f64(key).map(toml::Value::Float))
     }
 
+    /// Write a drawn number at registry key `key` as a sweep writes a
+    /// variant ([`ScenarioDocument::set_drawn`]), checked when compiled.
+    pub fn set_drawn(&mut self, key: &str, value: f64) -> Result<(), String> {
+        let parts = document::parse_key(key)?;
+        self.doc.set_drawn(key, &parts, toml::Value::Float(value))
+    }
+
     /// Write `value` at `key` (the asset's table for an asset key).
     pub fn set(&mut self, key: &str, value: toml::Value) -> Result<(), ConfigError> {
         self.doc.set(key, value)

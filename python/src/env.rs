@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use garcia_twin::model::geometry::Pose;
+use garcia_twin::model::posterior::Posterior;
 use garcia_twin::model::registry;
 use garcia_twin::sim::controller::{ControlOutput, ControllerState, Law, LawOutput};
 use garcia_twin::sim::gym_task::{ActionMode, PathFollow, StepSignals, TaskConfig, Weights};
@@ -15,7 +16,7 @@ use garcia_twin::sim::scenario::Scenario;
 use garcia_twin::sim::trace::{Event, EventKind, Sample};
 use garcia_twin::sim::{Observer, PlantKind, SimError, Trace};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray2};
-use pyo3::exceptions::{PyIndexError, PyKeyError, PyOSError, PyValueError};
+use pyo3::exceptions::{PyFileNotFoundError, PyIndexError, PyKeyError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rand_chacha::ChaCha8Rng;
@@ -58,6 +59,54 @@ fn compile_drawn(doc: &Document, draws: &[Draw], values: &[f64]) -> Result<Scena
         doc.set(&d.key, v).map_err(|e| e.to_string())?;
     }
     doc.compile().map_err(|e| e.to_string())
+}
+
+/// The scenario of an episode drawn from `posterior`: `doc` with each key
+/// of the draw `values` written as a sweep's posterior design writes a
+/// variant ([`Document::set_drawn`]), compiled.
+fn compile_posterior_draw(
+    doc: &Document,
+    posterior: &Posterior,
+    values: &[f64],
+) -> Result<Scenario, String> {
+    let mut doc = doc.clone();
+    for (k, &x) in posterior.keys().iter().zip(values) {
+        doc.set_drawn(k, x)
+            .map_err(|e| format!("{}: {k}: {e}", doc.path.display()))?;
+    }
+    doc.compile().map_err(|e| e.to_string())
+}
+
+/// Bits of a posterior stream that number the episode; the sub-environment's
+/// index (below 2²⁰) sits above them.
+const EPISODE_BITS: u32 = 44;
+
+/// The posterior's ChaCha8 stream of episode `episode` of sub-environment
+/// `index`: (index << 44) | episode, so that sub-environment k draws the same
+/// robots whatever the number of sub-environments and threads.
+fn posterior_stream(index: u64, episode: u64) -> Result<u64, String> {
+    if episode >> EPISODE_BITS != 0 {
+        return Err(format!(
+            "episode {episode}: a posterior numbers at most 2^{EPISODE_BITS} episodes per \
+             sub-environment; reset with a new seed"
+        ));
+    }
+    Ok((index << EPISODE_BITS) | episode)
+}
+
+/// Read and check a posterior file (`calibrate --out X.toml` writes
+/// `X.posterior.toml`): a missing file is `FileNotFoundError`, an unreadable
+/// one `OSError`, a malformed one `ValueError`, each naming the file.
+fn load_posterior(path: &std::path::Path) -> PyResult<Posterior> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        let msg = format!("{}: cannot read the posterior: {e}", path.display());
+        if e.kind() == std::io::ErrorKind::NotFound {
+            PyFileNotFoundError::new_err(msg)
+        } else {
+            PyOSError::new_err(msg)
+        }
+    })?;
+    Posterior::from_toml(path, &text).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 /// The keyed random stream of episode `episode` of sub-environment `index`
@@ -122,6 +171,8 @@ struct Shared {
     base_start: Option<Arc<Start>>,
     doc: Document,
     draws: Vec<Draw>,
+    /// `randomize="FILE.posterior.toml"`: each episode's keys drawn from it.
+    posterior: Option<Posterior>,
     model: PlantKind,
     rate_hz: f64,
     config: TaskConfig,
@@ -224,13 +275,24 @@ impl Sub {
     fn reset(&mut self, sh: &Shared, obs: &mut [f64]) -> Result<(), EnvError> {
         let mut rng = episode_rng(sh.seed, self.index, self.next_episode);
         let sensor_seed = rng.next_u64();
-        self.drawn = sh.draws.iter().map(|d| d.draw(&mut rng)).collect();
-        let start = match &sh.base_start {
-            Some(s) => s.clone(),
+        let sc = match &sh.posterior {
+            Some(p) => {
+                let stream =
+                    posterior_stream(self.index, self.next_episode).map_err(EnvError::Config)?;
+                let draw = p.draw_at(sh.seed, stream);
+                self.drawn = draw.map_err(|e| EnvError::Config(e.to_string()))?;
+                Some(compile_posterior_draw(&sh.doc, p, &self.drawn))
+            }
             None => {
-                let sc =
-                    compile_drawn(&sh.doc, &sh.draws, &self.drawn).map_err(EnvError::Config)?;
-                Arc::new(Start::new(Arc::new(sc), sh)?)
+                self.drawn = sh.draws.iter().map(|d| d.draw(&mut rng)).collect();
+                (!sh.draws.is_empty()).then(|| compile_drawn(&sh.doc, &sh.draws, &self.drawn))
+            }
+        };
+        let start = match (&sh.base_start, sc) {
+            (Some(s), _) => s.clone(),
+            (None, sc) => {
+                let sc = sc.unwrap_or_else(|| Ok((*sh.base).clone()));
+                Arc::new(Start::new(Arc::new(sc.map_err(EnvError::Config)?), sh)?)
             }
         };
         let sc = start.sc.clone();
@@ -540,6 +602,37 @@ fn parse_weights(weights: Option<&Bound<'_, PyDict>>) -> PyResult<Weights> {
     Ok(w)
 }
 
+/// `randomize`: a dict of ranges ([`parse_draws`]), or the path of a
+/// posterior file (`str` or `os.PathLike`, made a `str` by `gym.py`) whose
+/// mean must give a scenario that compiles (else the error names the key
+/// now, not in the middle of training).
+fn parse_randomize(
+    scenario: &PyScenario,
+    randomize: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(Vec<Draw>, Option<Posterior>)> {
+    let Some(r) = randomize else {
+        return Ok((Vec::new(), None));
+    };
+    if let Ok(d) = r.cast::<PyDict>() {
+        return Ok((parse_draws(scenario, Some(d))?, None));
+    }
+    let Ok(path) = r.extract::<PathBuf>() else {
+        return Err(PyValueError::new_err(
+            "`randomize`: a dict {key: (low, high)} or the path of a calibration's \
+             FILE.posterior.toml",
+        ));
+    };
+    let posterior = load_posterior(&path)?;
+    let mean: Vec<f64> = posterior.mean().iter().copied().collect();
+    compile_posterior_draw(&scenario.doc, &posterior, &mean).map_err(|e| {
+        PyValueError::new_err(format!(
+            "randomize: {}: its mean gives a bad scenario: {e}",
+            path.display()
+        ))
+    })?;
+    Ok((Vec::new(), Some(posterior)))
+}
+
 /// The randomised keys of `randomize` (key → (low, high)) in the order of
 /// their keys, each a number of `scenario`, once; both ends of the ranges
 /// compile (else the error names the key now, not in the middle of training).
@@ -671,7 +764,7 @@ impl PyVecPathFollow {
         lookahead: Option<Vec<f64>>,
         off_path_limit: f64,
         weights: Option<&Bound<'_, PyDict>>,
-        randomize: Option<&Bound<'_, PyDict>>,
+        randomize: Option<&Bound<'_, PyAny>>,
         num_threads: Option<usize>,
         seed: Option<u64>,
         keep_trace: bool,
@@ -686,7 +779,7 @@ impl PyVecPathFollow {
         let config = task_config(action, lookahead, off_path_limit, weights)?;
         let base = scenario.model();
         let rate_hz = stepping_rate(&base)?;
-        let draws = parse_draws(scenario, randomize)?;
+        let (draws, posterior) = parse_randomize(scenario, randomize)?;
         let threads = num_threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
         let workers = Workers::new(threads)?;
@@ -696,13 +789,14 @@ impl PyVecPathFollow {
             base,
             doc: scenario.doc.clone(),
             draws,
+            posterior,
             model,
             rate_hz,
             config,
             keep_trace,
             teacher,
         };
-        if sh.draws.is_empty() {
+        if sh.draws.is_empty() && sh.posterior.is_none() {
             let start = Start::new(sh.base.clone(), &sh).map_err(|e| to_py_err(py, e))?;
             sh.base_start = Some(Arc::new(start));
         }
@@ -861,14 +955,30 @@ impl PyVecPathFollow {
         self.column(py, |s| s.ep.state.t())
     }
 
-    /// The randomised keys, in the order of `drawn()`'s columns.
+    /// The randomised keys, in the order of `drawn()`'s columns (a
+    /// posterior's in its file's order).
     fn keys(&self) -> Vec<String> {
-        self.sh.draws.iter().map(|d| d.key.clone()).collect()
+        match &self.sh.posterior {
+            Some(p) => p.keys(),
+            None => self.sh.draws.iter().map(|d| d.key.clone()).collect(),
+        }
+    }
+
+    /// The posterior of `randomize="FILE.posterior.toml"` as (keys, mean,
+    /// covariance), SI units; `None` without one.
+    #[allow(clippy::type_complexity)]
+    fn posterior(&self) -> Option<(Vec<String>, Vec<f64>, Vec<Vec<f64>>)> {
+        let p = self.sh.posterior.as_ref()?;
+        let c = p.covariance();
+        let rows = (0..c.nrows())
+            .map(|i| c.row(i).iter().copied().collect())
+            .collect();
+        Some((p.keys(), p.mean().iter().copied().collect(), rows))
     }
 
     /// The values drawn for the running episodes, shape (num_envs, len(keys())).
     fn drawn<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let k = self.sh.draws.len();
+        let k = self.keys().len();
         let flat: Vec<f64> = self.subs.iter().flat_map(|s| s.drawn.clone()).collect();
         Ok(PyArray1::from_vec(py, flat)
             .reshape([self.subs.len(), k])?

@@ -367,6 +367,23 @@ impl ScenarioDocument {
         Ok(())
     }
 
+    /// Write a drawn `value` at registry key `key` (`parts`, its
+    /// [`parse_key`]) unchecked until compiled: an asset key into this
+    /// document's copy of the robot asset, any other into the scenario's
+    /// table. The one way a sweep writes a variant's axis and the Python
+    /// environments a posterior's draw.
+    pub fn set_drawn(
+        &mut self,
+        key: &str,
+        parts: &[KeyPart],
+        value: toml::Value,
+    ) -> Result<(), String> {
+        match home_of(key) {
+            Home::Asset => self.set_unchecked(key, value),
+            Home::Scenario => self.set_in_scenario(parts, value),
+        }
+    }
+
     /// Write `value` at the dot path `parts` of the scenario's table,
     /// whatever the key's home (a sweep's axis: an asset key there is
     /// reported by the compiler as a key the scenario does not have).

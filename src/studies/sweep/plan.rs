@@ -736,10 +736,7 @@ impl Plan {
             }
             // An asset key (`motor.resistance`) edits this run's copy of the
             // robot asset; every other key, the scenario's table.
-            let written = match home_of(&axis.key) {
-                Home::Asset => doc.set_unchecked(&axis.key, values[a].clone()),
-                Home::Scenario => doc.set_in_scenario(&self.parsed_keys[a], values[a].clone()),
-            };
+            let written = doc.set_drawn(&axis.key, &self.parsed_keys[a], values[a].clone());
             written.map_err(|r| {
                 let mut e = SweepError::new(&self.spec.source, r).axis(&axis.key);
                 e.variant = Some(desc.to_string());
