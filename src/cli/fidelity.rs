@@ -116,6 +116,9 @@ fn options(
         gauss_newton_iters: a.gauss_newton_iters,
         stop: Some(stop),
         consider: Vec::new(),
+        // The study scores the fitted values only, never their ±: the
+        // asset's σ would cost one replay of every fit per considered key.
+        consider_asset: false,
     };
     Ok(Options {
         robots: a.robots.clone(),
