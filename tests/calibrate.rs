@@ -724,3 +724,50 @@ fn the_twins_own_log_is_fitted_back_to_the_parameters_that_made_it() {
         "{report}"
     );
 }
+
+/// The fast path (a warm start on a subset of the segments, refined on all,
+/// cached) lands near the exhaustive path's optimum, on a twin-made log of
+/// more segments than the warm start takes, with fewer replays of every segment.
+#[test]
+fn the_fast_path_ends_within_half_a_std_of_the_exhaustive_path() {
+    let text = format!(
+        "name = \"figure-eight\"\nduration = 15.0\n[initial]\nx = 0.0\ny = 0.0\npsi = 0.0\n\
+         [robot]\nasset = {}\nwheel_separation = 0.181\n[sensor]\nrate_hz = 60.0\nlatency = 0.02\nnoise_xy = 0.0005\n\
+         [commands]\nrate_hz = 100.0\ntwist = [[0.5, 0.0, 0.0], [1.0, 0.2, 0.8], [5.0, 0.25, -0.9], [9.0, 0.15, 1.2], [12.0, 0.2, -0.5], [14.5, 0.0, 0.0]]\n",
+        garcia_asset_toml()
+    );
+    let sc = load_text("fast-vs-exhaustive", &text).unwrap();
+    let log = twin_log(&sc, 5);
+    let start = ReplaySpec::from_scenario(
+        &replay::default_scenario(&root().join("assets/garcia.toml")).unwrap(),
+    );
+    let keys = parse_keys(&["wheel_separation,wheel_radius".into()]).unwrap();
+    let fit = |exhaustive: bool| {
+        let opts = Options {
+            horizon: 0.25,
+            exhaustive,
+            ..Options::default()
+        };
+        calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts).unwrap()
+    };
+    let (slow, _) = fit(true);
+    let (fast, _) = fit(false);
+    let report = format!("{}\n{}", slow.human(), fast.human());
+    assert!(
+        slow.segments > calibrate::fast::WARM_START_SEGMENTS,
+        "{report}"
+    );
+    assert!(fast.search.starts_with("fast"), "{report}");
+    for (s, f) in slow.parameters.iter().zip(&fast.parameters) {
+        assert!(s.identifiable && f.identifiable, "{report}");
+        // Not the printed digits (0.181356 and 0.181139 m for B): the fast
+        // path stops at a tenth of a noise-only std per step, and the two
+        // end within half of the ± of each other, their ± within 2 %.
+        let (ss, fs) = (s.std.unwrap(), f.std.unwrap());
+        assert!((s.fitted - f.fitted).abs() <= 0.5 * ss, "{report}");
+        assert!((ss / fs - 1.0).abs() < 0.02, "{report}");
+    }
+    // The fit moved: B from 0.1778 towards the 0.181 that made the log.
+    assert!((fast.parameters[0].fitted - 0.181).abs() < 5e-4, "{report}");
+    assert!(fast.evaluations < slow.evaluations, "{report}");
+}

@@ -123,16 +123,22 @@ fn print_physics(sc: &Scenario, repeat: u32) -> anyhow::Result<()> {
 
 /// The studies, once each: a calibration, an import and the controller comparison.
 fn print_studies(sc: &Scenario) -> anyhow::Result<()> {
-    // Calibration: four parameters on a 60 s log (once: it takes seconds).
-    let (cal, t) = bench::calibration(sc)?;
+    // Calibration: four parameters on a 60 s log, the fast path against the
+    // exhaustive one on the same log (once each: they take seconds).
+    let [(fast, t_fast), (slow, t_slow)] = bench::calibration(sc)?;
     println!(
-        "  calibrate 4 parameters, 60 s log:     {:8.2} s  ({} evaluations of {} segments, {} threads; replay error {:.2} → {:.2} mm)",
-        t,
-        cal.evaluations,
-        cal.segments,
+        "  calibrate 4 parameters, 60 s log, {} s segments: fast {:.2} s, exhaustive {:.2} s  (ratio {:.2}; {} and {} evaluations of {} segments, {} threads; replay error {:.2} → {:.2} mm and {:.2} mm)",
+        bench::CALIBRATION_HORIZON,
+        t_fast,
+        t_slow,
+        t_slow / t_fast,
+        fast.evaluations,
+        slow.evaluations,
+        fast.segments,
         rayon::current_num_threads(),
-        cal.before.rms_position_m * 1e3,
-        cal.after.rms_position_m * 1e3
+        fast.before.rms_position_m * 1e3,
+        fast.after.rms_position_m * 1e3,
+        slow.after.rms_position_m * 1e3
     );
 
     // import mrclam on a robot's 15 minutes (the target: ≤ 2 s).

@@ -47,6 +47,12 @@ pub struct CalibrateArgs {
           value_parser = |s: &str| iterations(s, calibrate::MAX_GAUSS_NEWTON_ITERS),
           allow_negative_numbers = true)]
     pub gauss_newton_iters: u64,
+    /// Search the optimum the fast way: the exhaustive search on a subset
+    /// of at most 48 segments, then Gauss–Newton on all of them, identical
+    /// replays cached (see docs/calibration.md: within half a standard
+    /// deviation of the default exhaustive search, in a third of its time on an hour of logs).
+    #[arg(long)]
+    pub fast: bool,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -77,6 +83,7 @@ fn fit_options(
         gauss_newton_iters: a.gauss_newton_iters,
         stop: Some(stop),
         consider,
+        exhaustive: !a.fast,
     };
     Ok((params, opts))
 }

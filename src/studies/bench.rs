@@ -213,18 +213,28 @@ pub fn construction(sc: &Scenario, n: u32) -> anyhow::Result<[f64; 4]> {
     Ok([t_compile, t_start, t_clone, t_stepper])
 }
 
+/// Segment length of the calibration bench \[s\]: on its 60 s log, more
+/// segments than the fast path's warm start takes
+/// ([`calibrate::fast::WARM_START_SEGMENTS`]), so that both paths do their work.
+pub const CALIBRATION_HORIZON: f64 = 1.0;
+
 /// Calibrating four parameters on a 60 s log of `sc` on a perturbed twin
-/// ([`calibrate::bench_case`]), once: the calibration and its time \[s\].
-pub fn calibration(sc: &Scenario) -> anyhow::Result<(Calibration, f64)> {
+/// ([`calibrate::bench_case`]) in [`CALIBRATION_HORIZON`] segments, once by
+/// the fast path and once by the exhaustive one (the default),
+/// side by side: each calibration and its time \[s\].
+pub fn calibration(sc: &Scenario) -> anyhow::Result<[(Calibration, f64); 2]> {
     let (log, model, params) = calibrate::bench_case(sc)?;
-    let t = Instant::now();
-    let (cal, _) = calibrate::calibrate(
-        std::slice::from_ref(&log),
-        &model,
-        &params,
-        calibrate::Options::default(),
-    )?;
-    Ok((cal, t.elapsed().as_secs_f64()))
+    let run = |exhaustive: bool| -> anyhow::Result<(Calibration, f64)> {
+        let opts = calibrate::Options {
+            horizon: CALIBRATION_HORIZON,
+            exhaustive,
+            ..calibrate::Options::default()
+        };
+        let t = Instant::now();
+        let (cal, _) = calibrate::calibrate(std::slice::from_ref(&log), &model, &params, opts)?;
+        Ok((cal, t.elapsed().as_secs_f64()))
+    };
+    Ok([run(false)?, run(true)?])
 }
 
 /// Seconds of one robot that [`import_mrclam`] times: MRCLAM's 15 minutes.

@@ -28,6 +28,7 @@
 //! [`calibrate`] returns [`crate::interrupt::Interrupted`].
 
 pub mod asset;
+pub mod fast;
 pub mod gauss_newton;
 pub mod params;
 pub mod uncertainty;
@@ -73,6 +74,9 @@ pub struct Options {
     /// Unfitted keys whose values are uncertain: their standard deviations
     /// enter the fitted ones' ([`uncertainty::consider`]; two more replays each).
     pub consider: Vec<Consider>,
+    /// The exhaustive path (the default): Nelder–Mead and Gauss–Newton on
+    /// every segment, no cache; `false`: the fast path of [`fast`].
+    pub exhaustive: bool,
 }
 
 impl Default for Options {
@@ -83,6 +87,7 @@ impl Default for Options {
             gauss_newton_iters: 10,
             stop: None,
             consider: Vec::new(),
+            exhaustive: true,
         }
     }
 }
@@ -171,6 +176,9 @@ pub struct Calibration {
     /// Correlation matrix of the fitted parameters, in their order.
     pub correlation: Vec<Vec<Option<f64>>>,
     pub not_identifiable: Vec<String>,
+    /// How the optimum was searched: the exhaustive path, or the fast one
+    /// ([`fast`]) with its warm start's and refinement's replays.
+    pub search: String,
     pub wall_time_s: f64,
 }
 
@@ -197,6 +205,9 @@ struct Problem<'a> {
     stop: Option<&'static AtomicBool>,
     /// Cost at the start, which normalises the optimiser's cost.
     j0: f64,
+    /// Replays already run, by model (the fast path's; `None`: every
+    /// evaluation replays).
+    cache: Option<fast::Cache>,
 }
 
 /// A cost for a model the twin cannot run (refused by validation, diverged).
@@ -217,6 +228,23 @@ impl Problem<'_> {
         if self.stopped() {
             return None;
         }
+        let Some(cache) = &self.cache else {
+            return self.replay(m);
+        };
+        let key = fast::Cache::key(m);
+        if let Some(r) = cache.get(&key) {
+            return r;
+        }
+        let r = self.replay(m);
+        // A stop mid-replay is no result of the model's: not stored.
+        if !self.stopped() {
+            cache.put(key, r.clone());
+        }
+        r
+    }
+
+    /// [`Problem::residuals`], replayed.
+    fn replay(&self, m: &ReplaySpec) -> Option<Vec<f64>> {
         self.evaluations.fetch_add(1, Ordering::Relaxed);
         // One compiled model per evaluation (validated here); each segment
         // starts its own state on it.
@@ -583,7 +611,26 @@ impl<'a> Problem<'a> {
             evaluations: AtomicUsize::new(0),
             stop: opts.stop,
             j0: 1.0,
+            cache: (!opts.exhaustive).then(fast::Cache::default),
         })
+    }
+
+    /// The same problem on the segments `idx` only, uncached (its own
+    /// normalisation `j0` is set by its [`Problem::start_error`]).
+    fn subset(&self, idx: &[usize]) -> Self {
+        Problem {
+            base: self.base,
+            params: self.params,
+            consider: self.consider,
+            p0: self.p0.clone(),
+            prepared: self.prepared.clone(),
+            segments: idx.iter().map(|&i| self.segments[i].clone()).collect(),
+            heading_weight: self.heading_weight,
+            evaluations: AtomicUsize::new(0),
+            stop: self.stop,
+            j0: 1.0,
+            cache: None,
+        }
     }
 
     /// Measured poses over the segments.
@@ -721,6 +768,88 @@ fn fitted_parameters(
         .collect()
 }
 
+/// Nelder–Mead from the start (robust far from the optimum), then
+/// Gauss–Newton on the residuals (fast and precise near it): the best
+/// optimiser coordinates.
+fn optimise(problem: &Problem<'_>, opts: &Options) -> Result<Vec<f64>> {
+    let mut best = vec![0.0; problem.params.len()];
+    if opts.max_iters > 0 {
+        best = problem.nelder_mead(opts.max_iters)?;
+    }
+    if opts.gauss_newton_iters > 0 {
+        best = problem.gauss_newton(best, opts.gauss_newton_iters)?;
+    }
+    Ok(best)
+}
+
+/// How the optimum was found, for [`Calibration::search`].
+enum Search {
+    Exhaustive,
+    /// The fast path: the warm start's segments and replays (of them), and
+    /// the full problem's replays before the refinement.
+    Fast {
+        warm_segments: usize,
+        warm_evaluations: usize,
+        evaluations_before: usize,
+    },
+}
+
+impl Search {
+    fn describe(&self, problem: &Problem<'_>) -> String {
+        match self {
+            Self::Exhaustive => {
+                "exhaustive: Nelder–Mead and Gauss–Newton on every segment".to_string()
+            }
+            Self::Fast {
+                warm_segments,
+                warm_evaluations,
+                evaluations_before,
+            } => format!(
+                "fast: warm start on {warm_segments} of {} segments ({warm_evaluations} evaluations \
+                 of them), then Gauss–Newton on every segment ({} evaluations, {} more answered \
+                 from the cache)",
+                problem.segments.len(),
+                problem.evaluations.load(Ordering::Relaxed) - evaluations_before,
+                problem.cache.as_ref().map_or(0, fast::Cache::hits)
+            ),
+        }
+    }
+}
+
+/// The optimum's values: the exhaustive path's search on every segment, or
+/// the fast path's ([`fast`]: the same search on a subset, refined on all).
+fn search(
+    problem: &mut Problem<'_>,
+    start: &ReplaySpec,
+    opts: &Options,
+) -> Result<(Vec<f64>, Search)> {
+    if opts.exhaustive {
+        let best = optimise(problem, opts)?;
+        return Ok((problem.values(&best).0, Search::Exhaustive));
+    }
+    let idx = fast::warm_start_subset(problem.segments.len());
+    let (warm, warm_evaluations) = if idx.len() == problem.segments.len() {
+        let before = problem.evaluations.load(Ordering::Relaxed);
+        let best = optimise(problem, opts)?;
+        (best, problem.evaluations.load(Ordering::Relaxed) - before)
+    } else {
+        let mut sub = problem.subset(&idx);
+        sub.start_error(start)?;
+        (
+            optimise(&sub, opts)?,
+            sub.evaluations.load(Ordering::Relaxed),
+        )
+    };
+    let evaluations_before = problem.evaluations.load(Ordering::Relaxed);
+    let p = problem.refine(problem.values(&warm).0, fast::MAX_REFINE_ITERS)?;
+    let how = Search::Fast {
+        warm_segments: idx.len(),
+        warm_evaluations,
+        evaluations_before,
+    };
+    Ok((p, how))
+}
+
 /// Fit `params` of `start` to `logs`.
 ///
 /// A setting of `opts` out of range is a [`SettingError`].
@@ -739,17 +868,7 @@ pub fn calibrate(
     let considered = considered(start, params, &opts.consider)?;
     let mut problem = Problem::new(logs, start, params, p0.clone(), &opts)?;
     let before = problem.start_error(start)?;
-
-    // Nelder–Mead from the start (robust far from the optimum), then
-    // Gauss–Newton on the residuals (fast and precise near it).
-    let mut best = vec![0.0; params.len()];
-    if opts.max_iters > 0 {
-        best = problem.nelder_mead(opts.max_iters)?;
-    }
-    if opts.gauss_newton_iters > 0 {
-        best = problem.gauss_newton(best, opts.gauss_newton_iters)?;
-    }
-    let (fitted, _) = problem.values(&best);
+    let (fitted, search) = search(&mut problem, start, &opts)?;
     let analysis = analyse(&problem, &fitted);
     problem.check_stop()?;
 
@@ -789,6 +908,7 @@ pub fn calibrate(
         parameters,
         considered,
         correlation: analysis.correlation,
+        search: search.describe(&problem),
         wall_time_s: t_wall.elapsed().as_secs_f64(),
     };
     Ok((report, out_model))
@@ -1162,6 +1282,9 @@ impl Calibration {
                 e * 1e3
             );
         }
+        if self.search.starts_with("fast") {
+            s += &format!("  search: {}\n", self.search);
+        }
         s += &format!("  ± : {}; in [ ]: noise only\n", self.std_method);
         for c in &self.considered {
             s += &format!(
@@ -1260,6 +1383,7 @@ mod tests {
             evaluations: AtomicUsize::new(0),
             stop: Some(&STOP),
             j0: 1.0,
+            cache: None,
         };
         let run = |cost: Cost| {
             let solver: NelderMead<Vec<f64>, f64> = NelderMead::new(vec![vec![0.0], vec![1.0]]);

@@ -321,6 +321,7 @@ mod tests {
                 considered: vec![],
                 correlation: vec![],
                 not_identifiable: vec![],
+                search: String::new(),
                 wall_time_s: 1.0,
             }
             .human()
