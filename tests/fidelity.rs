@@ -116,6 +116,7 @@ fn options(robots: &[u32]) -> Options {
         calibration: calibrate::Options {
             max_iters: 6,
             gauss_newton_iters: 3,
+            consider_asset: false,
             ..calibrate::Options::default()
         },
         overlay_robot: None,

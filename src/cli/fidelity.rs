@@ -119,6 +119,7 @@ fn options(
         // The study scores the fitted values only, never their ±: the
         // asset's σ would cost one replay of every fit per considered key.
         consider_asset: false,
+        exhaustive: true,
     };
     Ok(Options {
         robots: a.robots.clone(),
