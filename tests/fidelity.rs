@@ -8,10 +8,10 @@
 
 mod common;
 
-use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use common::mrclam::{HEAD, stamp, wrapped};
 use common::{arc, bin, fails_with, root, scratch};
 use garcia_twin::io::run_log::mrclam;
 use garcia_twin::studies::calibrate;
@@ -20,21 +20,11 @@ use garcia_twin::studies::fidelity::{
 };
 use garcia_twin::studies::replay::{self, ReplaySpec};
 
-/// The first ground-truth stamp of MRCLAM dataset 6 [ms].
-const EPOCH_MS: i64 = 1_248_444_175_103;
 /// The generator's real-over-commanded speed and turn rate.
 const SPEED: f64 = 0.93;
 const TURN: f64 = 1.02;
 /// Seconds of each synthetic robot's log.
 const SECONDS: i64 = 40;
-
-const HEAD: &str = "# UTIAS Multi-Robot Cooperative Localization and Mapping Dataset\n\
-# produced by Keith Leung (keith.leung@robotics.utias.utoronto.ca) 2009\n";
-
-fn stamp(ms: i64) -> String {
-    let t = EPOCH_MS + ms;
-    format!("{}.{:03}", t / 1000, t % 1000)
-}
 
 /// The command in force at `ms`: a new one every 2 s, MRCLAM's ranges.
 fn command_at(ms: i64, seed: i64) -> [f64; 2] {
@@ -42,11 +32,6 @@ fn command_at(ms: i64, seed: i64) -> [f64; 2] {
     let v = [0.086, 0.05, 0.02, 0.086, 0.07][(k % 5) as usize];
     let w = [0.3, -0.45, 0.5, 0.0, -0.2, 0.1][(k % 6) as usize];
     [v, w]
-}
-
-fn wrapped(a: f64) -> f64 {
-    let w = a.rem_euclid(2.0 * PI);
-    if w > PI { w - 2.0 * PI } else { w }
 }
 
 /// Uniform noise in ±`amp` from a 64-bit LCG (Knuth's MMIX constants).

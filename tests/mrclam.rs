@@ -8,25 +8,12 @@
 
 mod common;
 
-use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use common::mrclam::{EPOCH_MS, HEAD, stamp, wrapped};
 use common::{arc, bin, scratch};
 use garcia_twin::io::run_log::mrclam::{self, Window};
-
-/// The first ground-truth stamp of MRCLAM dataset 6, robot 1 [ms].
-const EPOCH_MS: i64 = 1_248_444_175_103;
-
-/// The head of the dataset's files.
-const HEAD: &str = "# UTIAS Multi-Robot Cooperative Localization and Mapping Dataset\n\
-# produced by Keith Leung (keith.leung@robotics.utias.utoronto.ca) 2009\n";
-
-/// A stamp `ms` milliseconds after [`EPOCH_MS`], as the dataset prints it.
-fn stamp(ms: i64) -> String {
-    let t = EPOCH_MS + ms;
-    format!("{}.{:03}", t / 1000, t % 1000)
-}
 
 /// The command in force at `ms` (changing every 2 s, at a ground-truth
 /// stamp): v in [0, 0.086] m/s, ω in [−0.5, 0.5] rad/s, as MRCLAM's.
@@ -35,12 +22,6 @@ fn command_at(ms: i64, seed: i64) -> [f64; 2] {
     let v = [0.086, 0.05, 0.0, 0.086, 0.07][(k % 5) as usize];
     let w = [0.3, -0.45, 0.5, 0.0, -0.2, 0.1][(k % 6) as usize];
     [v, w]
-}
-
-/// Wrapped into (−π, π], as Vicon prints a heading.
-fn wrapped(a: f64) -> f64 {
-    let w = a.rem_euclid(2.0 * PI);
-    if w > PI { w - 2.0 * PI } else { w }
 }
 
 /// A robot's two files in `dir`: `seconds` of ground truth every 16 ms (one

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod bag;
+pub mod mrclam;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Output};
