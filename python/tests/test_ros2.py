@@ -128,13 +128,15 @@ def test_stamped_cmd_vel_in_a_namespace():
 
 
 def test_sim_time_clock_is_monotonic():
-    r = run_peer(["--listen-seconds", "3"], ["--sim-time", "--duration", "600"])
+    # A duration the twin cannot reach while the peer listens (it ran 600 s of
+    # simulated time in under 3 s on an idle machine): the peer's SIGTERM ends it.
+    r = run_peer(["--listen-seconds", "3"], ["--sim-time", "--duration", "36000"])
     c = r["clock"]
     assert len(c) > 50, f"{len(c)} /clock messages"
     assert all(b > a for a, b in zip(c, c[1:])), "/clock went backwards or stood still"
     # On the 20 ms control grid, and simulated (not epoch) time.
     assert all(abs(t * 50 - round(t * 50)) < 1e-6 for t in c)
-    assert c[-1] < 600.0 and r["odom"] and r["odom"][-1]["t"] < 600.0
+    assert c[-1] <= 36000.0 and r["odom"] and r["odom"][-1]["t"] <= 36000.0
     assert r["twin_rc"] == 0, r["twin_stderr"][-2000:]
 
 
