@@ -34,6 +34,17 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// `pose` in the frame whose origin is `origin` (origin⁻¹ ∘ pose).
+pub fn relative_to(origin: Pose, pose: Pose) -> Pose {
+    let (s, c) = origin.psi.sin_cos();
+    let (dx, dy) = (pose.x - origin.x, pose.y - origin.y);
+    Pose::new(
+        c * dx + s * dy,
+        -s * dx + c * dy,
+        wrap_angle(pose.psi - origin.psi),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -46,5 +57,12 @@ mod tests {
         assert!((wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
         assert!((wrap_angle(-7.0) - (-7.0 + 2.0 * PI)).abs() < 1e-12);
         assert_eq!(wrap_angle(0.3), 0.3);
+    }
+
+    #[test]
+    fn relative_to_inverts_a_known_transform() {
+        let o = Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
+        let p = relative_to(o, Pose::new(1.0, 3.0, std::f64::consts::FRAC_PI_2));
+        assert!((p.x - 1.0).abs() < 1e-15 && p.y.abs() < 1e-15 && p.psi.abs() < 1e-15);
     }
 }

@@ -10,9 +10,9 @@
 //! (`studies::ros2_sim`) feed [`LiveTwin::command`] and read [`LiveTwin::state`].
 
 use crate::model::commands::CommandConversion;
-use crate::model::geometry::Pose;
+use crate::model::geometry::{Pose, relative_to};
 use crate::sim::closed_loop::{AnyPlant, PlantKind, SimError};
-use crate::sim::controller::wheel_speeds;
+use crate::sim::controller::{unicycle_speeds, wheel_speeds};
 use crate::sim::open_loop::scenario_conversion;
 use crate::sim::plant::PlantCommand;
 use crate::sim::scenario::Scenario;
@@ -155,8 +155,8 @@ impl LiveTwin {
         let (r, b) = (self.conv.wheel_radius, self.conv.wheel_separation);
         let (wheel_speed, v, omega) = match plant.wheels() {
             Some(w) => {
-                let [l, rr] = w.speed;
-                (w.speed, 0.5 * r * (l + rr), r * (rr - l) / b)
+                let [v, omega] = unicycle_speeds(w.speed, r, b);
+                (w.speed, v, omega)
             }
             // A plant without wheels: its true body twist stands in for the encoders.
             None => {
@@ -177,17 +177,6 @@ impl LiveTwin {
             commanded: self.held.is_some(),
         }
     }
-}
-
-/// `pose` in the frame whose origin is `origin` (origin⁻¹ ∘ pose).
-pub fn relative_to(origin: Pose, pose: Pose) -> Pose {
-    let (s, c) = origin.psi.sin_cos();
-    let (dx, dy) = (pose.x - origin.x, pose.y - origin.y);
-    Pose::new(
-        c * dx + s * dy,
-        -s * dx + c * dy,
-        crate::model::geometry::wrap_angle(pose.psi - origin.psi),
-    )
 }
 
 #[cfg(test)]
@@ -260,12 +249,5 @@ mod tests {
             assert!(e.to_string().contains("not a finite number"), "{e}");
         }
         assert!(!lt.state().commanded);
-    }
-
-    #[test]
-    fn relative_to_inverts_a_known_transform() {
-        let o = Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
-        let p = relative_to(o, Pose::new(1.0, 3.0, std::f64::consts::FRAC_PI_2));
-        assert!((p.x - 1.0).abs() < 1e-15 && p.y.abs() < 1e-15 && p.psi.abs() < 1e-15);
     }
 }

@@ -28,9 +28,10 @@ impl CommandSchedule {
         let [a, b] = self.value_at(t);
         let (r, sep) = (conv.wheel_radius, conv.wheel_separation);
         if wheels {
+            let [v, omega] = crate::sim::controller::unicycle_speeds([a, b], r, sep);
             PlantCommand {
-                v: 0.5 * r * (a + b),
-                omega: r * (b - a) / sep,
+                v,
+                omega,
                 wheel_speeds: [a, b],
             }
         } else {

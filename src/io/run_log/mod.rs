@@ -283,18 +283,17 @@ impl Log {
                 .iter()
                 .enumerate()
                 .map(|(i, s)| {
-                    let [l, rr] = s.value;
                     // Same rows when both are logged (CSV): take the logged (v, ω).
                     let [v, omega] = match tw {
                         Some(tw) if tw.len() == w.len() => tw[i].value,
-                        _ => [0.5 * r * (l + rr), r * (rr - l) / b],
+                        _ => crate::sim::controller::unicycle_speeds(s.value, r, b),
                     };
                     Timed {
                         t: s.t,
                         value: PlantCommand {
                             v,
                             omega,
-                            wheel_speeds: [l, rr],
+                            wheel_speeds: s.value,
                         },
                     }
                 })

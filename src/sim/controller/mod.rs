@@ -480,6 +480,16 @@ pub fn wheel_speeds(v: f64, omega: f64, wheel_radius: f64, wheel_separation: f64
     ]
 }
 
+/// The unicycle command `[v, ω]` of wheel speeds `[left, right]` [rad/s]:
+/// the inverse of [`wheel_speeds`], v = r (ω_l + ω_r)/2, ω = r (ω_r − ω_l)/B.
+pub fn unicycle_speeds(wheels: [f64; 2], wheel_radius: f64, wheel_separation: f64) -> [f64; 2] {
+    let [l, r] = wheels;
+    [
+        0.5 * wheel_radius * (l + r),
+        wheel_radius * (r - l) / wheel_separation,
+    ]
+}
+
 /// What a [`Controller`] sees at one update of the sampled loop.
 #[derive(Clone, Copy)]
 pub struct ControlInput<'a> {
