@@ -14,6 +14,7 @@ use nalgebra::{Matrix2, Vector2};
 use crate::model::commands::Timed;
 use crate::model::geometry::{Pose, wrap_angle};
 use crate::sim::plant::PlantCommand;
+use crate::sim::plant::kinematic::unicycle_exact;
 use crate::studies::replay::{Prepared, anchor, windows};
 
 /// Most Gauss–Newton iterations of a scale fit (it converges in 3–5: the
@@ -35,24 +36,6 @@ impl Scales {
         speed: 1.0,
         turn: 1.0,
     };
-}
-
-/// The pose after `dt` of (v, ω) from `p`: the exact arc of radius v/ω.
-fn arc(p: Pose, v: f64, w: f64, dt: f64) -> Pose {
-    if w.abs() < 1e-12 {
-        return Pose::new(
-            p.x + v * dt * p.psi.cos(),
-            p.y + v * dt * p.psi.sin(),
-            p.psi,
-        );
-    }
-    let psi = p.psi + w * dt;
-    let r = v / w;
-    Pose::new(
-        p.x + r * (psi.sin() - p.psi.sin()),
-        p.y - r * (psi.cos() - p.psi.cos()),
-        psi,
-    )
 }
 
 /// Dead-reckoned poses at the times `query` (increasing, after `t0`) from
@@ -78,12 +61,12 @@ pub fn dead_reckon(
     for &q in query {
         // Bounded: `next` only grows, up to the number of commands.
         while next < commands.len() && commands[next].t < q {
-            pose = arc(pose, vw.0, vw.1, commands[next].t - t);
+            pose = unicycle_exact(pose, vw.0, vw.1, commands[next].t - t);
             t = commands[next].t;
             next += 1;
             vw = held(next);
         }
-        pose = arc(pose, vw.0, vw.1, q - t);
+        pose = unicycle_exact(pose, vw.0, vw.1, q - t);
         t = q;
         out.push(pose);
     }
