@@ -82,11 +82,6 @@ impl Quaternion {
             w: c,
         }
     }
-
-    /// The yaw of a rotation about z.
-    pub fn yaw(&self) -> f64 {
-        2.0 * self.z.atan2(self.w)
-    }
 }
 
 /// `geometry_msgs/Pose`.
@@ -236,6 +231,11 @@ pub fn diagonal_covariance(d: [f64; 6]) -> Covariance {
 mod tests {
     use super::*;
 
+    /// The yaw by the bag reader's general ZYX decoder: an independent oracle.
+    pub(super) fn yaw_of(q: &Quaternion) -> f64 {
+        crate::io::run_log::cdr::yaw(q.x, q.y, q.z, q.w)
+    }
+
     #[test]
     fn time_splits_seconds_and_nanoseconds() {
         let t = Time::from_seconds(12.345_678_901);
@@ -250,7 +250,7 @@ mod tests {
         for yaw in [-3.0, -0.4, 0.0, 1.0, 3.1] {
             let q = Quaternion::from_yaw(yaw);
             let n = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w;
-            assert!((n - 1.0).abs() < 1e-15 && (q.yaw() - yaw).abs() < 1e-12);
+            assert!((n - 1.0).abs() < 1e-15 && (yaw_of(&q) - yaw).abs() < 1e-12);
         }
     }
 
