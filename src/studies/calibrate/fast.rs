@@ -174,8 +174,14 @@ impl Problem<'_> {
             // Levenberg–Marquardt damping: the same optimum, a shorter step.
             let mut accepted = false;
             for lambda in DAMPING {
-                let Some((du, _)) = step(&jac, &r, &scale, lambda) else {
-                    break;
+                // The undamped step is the one just computed.
+                let du = if lambda == 0.0 {
+                    du.clone()
+                } else {
+                    match step(&jac, &r, &scale, lambda) {
+                        Some((du, _)) => du,
+                        None => break,
+                    }
                 };
                 let q = self.moved(&p, &du, &scale);
                 let rq = self.residuals(&self.model(&q));
