@@ -28,10 +28,7 @@ const SECONDS: i64 = 40;
 
 /// The command in force at `ms`: a new one every 2 s, MRCLAM's ranges.
 fn command_at(ms: i64, seed: i64) -> [f64; 2] {
-    let k = ms / 2000 + seed * 7;
-    let v = [0.086, 0.05, 0.02, 0.086, 0.07][(k % 5) as usize];
-    let w = [0.3, -0.45, 0.5, 0.0, -0.2, 0.1][(k % 6) as usize];
-    [v, w]
+    common::mrclam::command_at(ms, seed, [0.086, 0.05, 0.02, 0.086, 0.07])
 }
 
 /// Uniform noise in ±`amp` from a 64-bit LCG (Knuth's MMIX constants).

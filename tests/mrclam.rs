@@ -18,10 +18,7 @@ use garcia_twin::io::run_log::mrclam::{self, Window};
 /// The command in force at `ms` (changing every 2 s, at a ground-truth
 /// stamp): v in [0, 0.086] m/s, ω in [−0.5, 0.5] rad/s, as MRCLAM's.
 fn command_at(ms: i64, seed: i64) -> [f64; 2] {
-    let k = ms / 2000 + seed * 7;
-    let v = [0.086, 0.05, 0.0, 0.086, 0.07][(k % 5) as usize];
-    let w = [0.3, -0.45, 0.5, 0.0, -0.2, 0.1][(k % 6) as usize];
-    [v, w]
+    common::mrclam::command_at(ms, seed, [0.086, 0.05, 0.0, 0.086, 0.07])
 }
 
 /// A robot's two files in `dir`: `seconds` of ground truth every 16 ms (one

@@ -16,6 +16,15 @@ pub fn stamp(ms: i64) -> String {
     format!("{}.{:03}", t / 1000, t % 1000)
 }
 
+/// The command in force at `ms`: a new one every 2 s from `speeds` [m/s]
+/// and a fixed turn-rate table within MRCLAM's range [rad/s]; `seed` picks
+/// where in the tables a robot starts.
+pub fn command_at(ms: i64, seed: i64, speeds: [f64; 5]) -> [f64; 2] {
+    let k = ms / 2000 + seed * 7;
+    let w = [0.3, -0.45, 0.5, 0.0, -0.2, 0.1][(k % 6) as usize];
+    [speeds[(k % 5) as usize], w]
+}
+
 /// Wrapped into (−π, π], as Vicon prints a heading.
 pub fn wrapped(a: f64) -> f64 {
     let w = a.rem_euclid(2.0 * PI);
