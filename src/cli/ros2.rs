@@ -8,8 +8,8 @@ use clap::{Args, Subcommand};
 use super::output::{errln, outln};
 use super::{flags, load_scenario};
 use crate::interrupt;
-use crate::io::ros2::node::{BridgeConfig, MAX_DOMAIN_ID};
-use crate::studies::ros2_sim::{self, SimOptions};
+use crate::io::ros2::node::MAX_DOMAIN_ID;
+use crate::studies::ros2_sim::{self, RobotSpec, SimOptions};
 
 #[derive(Debug, Clone, Args)]
 pub struct Ros2Args {
@@ -20,16 +20,16 @@ pub struct Ros2Args {
 /// The ROS 2 nodes.
 #[derive(Debug, Clone, Subcommand)]
 pub enum Ros2Command {
-    /// The scenario's twin as a ROS 2 robot: takes cmd_vel, publishes odom, tf, ground_truth/pose.
+    /// Scenarios' twins as ROS 2 robots: take cmd_vel, publish odom, tf, joint_states, mocap/pose, ...
     Sim(Ros2SimArgs),
 }
 
 #[derive(Debug, Clone, Args)]
 pub struct Ros2SimArgs {
-    /// Scenario file: the robot, floor and arena [default: scenarios/paper_table1.toml].
-    pub scenario: Option<PathBuf>,
-    /// Namespace of the topics (`robot1`: /robot1/cmd_vel; frames robot1/odom, robot1/base_link).
-    #[arg(long, value_name = "NS")]
+    /// Scenario files, one robot each: the robot, floor, arena and pose sensor [default: scenarios/paper_table1.toml].
+    pub scenarios: Vec<PathBuf>,
+    /// Namespaces of the robots' topics, comma-separated, one per scenario (`robot1`: /robot1/cmd_vel; frames robot1/odom, robot1/base_link) [default: none for one robot, robot1,robot2,... for several].
+    #[arg(long, value_name = "NS[,NS...]")]
     pub namespace: Option<String>,
     /// DDS domain id, 0 to 232 [default: ROS_DOMAIN_ID, else 0].
     #[arg(long, value_name = "ID")]
@@ -37,7 +37,7 @@ pub struct Ros2SimArgs {
     /// Run as fast as possible on simulated time and publish /clock.
     #[arg(long)]
     pub sim_time: bool,
-    /// Take cmd_vel as geometry_msgs/TwistStamped (Jazzy's Nav2 default) instead of Twist.
+    /// Take cmd_vel as geometry_msgs/TwistStamped (Jazzy's Nav2 default) [default: the type of the first publisher discovered].
     #[arg(long)]
     pub stamped: bool,
     /// Stop after this much simulated time [s] [default: run until Ctrl-C or SIGTERM].
@@ -63,45 +63,103 @@ fn cmd_sim(a: &Ros2SimArgs) -> anyhow::Result<ExitCode> {
         (None, Some(d)) if !d.trim().is_empty() => domain_id("ROS_DOMAIN_ID", d)?,
         _ => 0,
     };
-    let namespace = namespace(a.namespace.as_deref().unwrap_or(""))?;
-    let sc = load_scenario(a.scenario.as_deref(), None, None)?;
+    let paths: Vec<Option<&std::path::Path>> = match a.scenarios.is_empty() {
+        true => vec![None],
+        false => a.scenarios.iter().map(|p| Some(p.as_path())).collect(),
+    };
+    let namespaces = namespaces(a.namespace.as_deref(), paths.len())?;
+    let scenarios = paths
+        .iter()
+        .map(|p| load_scenario(*p, None, None))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let robots: Vec<RobotSpec> = scenarios
+        .iter()
+        .zip(&namespaces)
+        .map(|(scenario, ns)| RobotSpec {
+            scenario,
+            namespace: ns,
+        })
+        .collect();
     let opts = SimOptions {
-        bridge: BridgeConfig {
-            domain,
-            namespace: namespace.clone(),
-            clock: a.sim_time,
-            stamped: a.stamped,
-        },
+        domain,
+        stamped: a.stamped.then_some(true),
         sim_time: a.sim_time,
         duration,
-    };
-    let ns = if namespace.is_empty() {
-        "/"
-    } else {
-        &namespace
     };
     let pace = if a.sim_time {
         "simulated time, /clock"
     } else {
         "real time"
     };
-    errln!(
-        "ros2 sim: {} on domain {domain}, namespace {ns}, {pace}",
-        sc.name
-    );
+    for r in &robots {
+        let ns = if r.namespace.is_empty() { "/" } else { r.namespace };
+        errln!(
+            "ros2 sim: {} on domain {domain}, namespace {ns}, {pace}",
+            r.scenario.name
+        );
+    }
     let stop = interrupt::install();
-    let rep = ros2_sim::run(&sc, &opts, stop, &mut |w| errln!("warning: {w}"))?;
-    outln!(
-        "ros2 sim: {:.2} s simulated in {:.2} s, {} cmd_vel taken, {} ignored, {} timeouts, {} late periods",
-        rep.sim_seconds,
-        rep.wall_seconds,
-        rep.commands,
-        rep.bad_commands,
-        rep.timeouts,
-        rep.late_periods
-    );
+    let rep = ros2_sim::run(&robots, &opts, stop, &mut |w| errln!("warning: {w}"))?;
+    print_report(&rep);
     // Stopped by a signal on request: the normal end of a node without --duration.
     Ok(ExitCode::SUCCESS)
+}
+
+/// The closing lines: the run, then each robot's commands.
+fn print_report(rep: &ros2_sim::SimReport) {
+    outln!(
+        "ros2 sim: {:.2} s simulated in {:.2} s, {} late periods",
+        rep.sim_seconds,
+        rep.wall_seconds,
+        rep.late_periods
+    );
+    for r in &rep.robots {
+        outln!(
+            "ros2 sim {}: cmd_vel as {}, {} cmd_vel taken, {} ignored, {} flooded periods, \
+             {} timeouts, {} mocap/pose",
+            r.namespace,
+            r.cmd_vel_type.as_deref().unwrap_or("(no publisher seen)"),
+            r.commands,
+            r.bad_commands,
+            r.flooded_periods,
+            r.timeouts,
+            r.mocap
+        );
+    }
+}
+
+/// One absolute namespace per robot: `--namespace`'s comma-separated list
+/// (as many as there are scenarios), else none for one robot and
+/// `/robot1`, `/robot2`, ... for several; no two alike.
+fn namespaces(arg: Option<&str>, robots: usize) -> anyhow::Result<Vec<String>> {
+    let list: Vec<String> = match arg {
+        Some(s) => s.split(',').map(namespace).collect::<anyhow::Result<_>>()?,
+        None if robots == 1 => vec![String::new()],
+        None => (1..=robots).map(|i| format!("/robot{i}")).collect(),
+    };
+    if list.len() != robots {
+        return Err(flags()
+            .err(
+                "--namespace",
+                format!(
+                    "{} namespaces for {robots} scenarios: give one per scenario, comma-separated",
+                    list.len()
+                ),
+            )
+            .into());
+    }
+    for (i, ns) in list.iter().enumerate() {
+        if list[..i].contains(ns) {
+            let shown = if ns.is_empty() { "/" } else { ns };
+            return Err(flags()
+                .err(
+                    "--namespace",
+                    format!("`{shown}` is given twice: each robot needs a namespace of its own"),
+                )
+                .into());
+        }
+    }
+    Ok(list)
 }
 
 /// A DDS domain id: a whole number from 0 to 232.
@@ -164,6 +222,17 @@ mod tests {
         assert_eq!(namespace("robot1").unwrap(), "/robot1");
         assert_eq!(namespace("/a/b_2").unwrap(), "/a/b_2");
         assert_eq!(namespace("/").unwrap(), "");
+        assert_eq!(namespaces(None, 1).unwrap(), [""]);
+        assert_eq!(namespaces(None, 2).unwrap(), ["/robot1", "/robot2"]);
+        assert_eq!(namespaces(Some("a,/b"), 2).unwrap(), ["/a", "/b"]);
+        for (arg, n, why) in [
+            ("a,b", 3, "2 namespaces for 3 scenarios"),
+            ("a,a", 2, "`/a` is given twice"),
+            ("a,,", 3, "`/` is given twice"),
+        ] {
+            let e = namespaces(Some(arg), n).unwrap_err().to_string();
+            assert!(e.contains("--namespace") && e.contains(why), "{e}");
+        }
         for bad in ["1robot", "a//b", "a/", "a-b", "a__b"] {
             let e = namespace(bad).unwrap_err().to_string();
             assert!(

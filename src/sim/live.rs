@@ -103,6 +103,16 @@ impl LiveTwin {
         self.dt
     }
 
+    /// Physics steps taken since the start.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The true pose now (what a pose sensor samples; cheaper than [`Self::state`]).
+    pub fn truth(&self) -> Pose {
+        self.plant.as_plant().pose()
+    }
+
     /// Commands that timed out so far (each stop of the wheels for want of a new one).
     pub fn timeouts(&self) -> u64 {
         self.timeouts

@@ -9,6 +9,7 @@ pub mod msg;
 #[cfg(feature = "ros2")]
 pub mod node;
 pub mod qos;
+pub mod robot;
 
 use crate::model::geometry::Pose as PlanarPose;
 use crate::sim::live::LiveState;

@@ -218,6 +218,23 @@ pub struct Clock {
     pub clock: Time,
 }
 
+/// `sensor_msgs/JointState`: what `joint_states` carries (one entry per
+/// joint; `effort` left empty when not measured, as ROS allows).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+
+/// `std_msgs/String`: what `robot_description` carries.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct StringMsg {
+    pub data: String,
+}
+
 /// A diagonal 6×6 covariance (x, y, z, roll, pitch, yaw).
 pub fn diagonal_covariance(d: [f64; 6]) -> Covariance {
     let mut c = [0.0; 36];

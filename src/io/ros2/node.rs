@@ -3,17 +3,26 @@
 //! [`Bridge::take_commands`] once per control period (no event loop, no
 //! spinner thread) and publishes the state it steps to.
 
+use std::collections::HashMap;
+
 use anyhow::{Context as _, anyhow};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
     QosProfile, Subscription,
+    gid::Gid,
+    message_info::MessageInfo,
     qos::{Durability, History, Reliability, WhenFull},
 };
 use serde::Serialize;
 
-use super::msg::{Clock, Odometry, PoseStamped, TFMessage, Time, Twist, TwistStamped};
+use super::msg::{
+    Clock, JointState, Odometry, PoseStamped, StringMsg, TFMessage, Time, Twist, TwistStamped,
+};
 use super::qos::{self, TopicQos};
+use super::robot::{joint_state, mocap_pose, static_transforms, urdf, wheel_transforms};
 use super::{Frames, ground_truth, odom_transform, odometry};
+use crate::model::geometry::Pose as PlanarPose;
+use crate::model::robot::Robot;
 use crate::sim::live::LiveState;
 
 /// The node's name on the graph.
@@ -31,22 +40,62 @@ pub struct BridgeConfig {
     pub namespace: String,
     /// Publish `/clock` (the node's stamps are then simulated time).
     pub clock: bool,
-    /// `cmd_vel` is `geometry_msgs/TwistStamped` instead of `Twist`.
-    pub stamped: bool,
+    /// `cmd_vel` is `geometry_msgs/TwistStamped` (true) or `Twist` (false);
+    /// None: the type of the first publisher discovered on it.
+    pub stamped: Option<bool>,
 }
 
-/// The `cmd_vel` subscription, of either type.
+/// The DDS type name of `geometry_msgs/TwistStamped` (what discovery reports).
+const TWIST_STAMPED_DDS: &str = "geometry_msgs::msg::dds_::TwistStamped_";
+/// The DDS type name of `geometry_msgs/Twist`.
+const TWIST_DDS: &str = "geometry_msgs::msg::dds_::Twist_";
+
+/// The `cmd_vel` subscription, of either type, or none yet while the type
+/// waits for a publisher to be discovered.
 enum CmdVel {
+    Detecting,
     Twist(Subscription<Twist>),
     Stamped(Subscription<TwistStamped>),
 }
 
+/// One `cmd_vel` message: its Twist, its stamp (a TwistStamped's), and who
+/// sent it with which sequence number.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Received {
+    /// The command.
+    pub twist: Twist,
+    /// The header's stamp of a TwistStamped (None for a Twist).
+    pub stamp: Option<Time>,
+}
+
+/// What arrived on `cmd_vel` since the last call.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Commands {
+    /// The messages taken, in order; an undecodable payload is an `Err`
+    /// with the reason.
+    pub messages: Vec<Result<Received, String>>,
+    /// Messages the publishers sent since the last call, by their sequence
+    /// numbers (more than were taken when the reader's queue overflowed).
+    pub sent: u64,
+}
+
 impl CmdVel {
-    /// The next message's Twist, if one has arrived.
-    fn take(&self) -> Result<Option<Twist>, String> {
+    /// The next message, if one has arrived.
+    fn take(&self) -> Result<Option<(Received, MessageInfo)>, String> {
         let r = match self {
-            CmdVel::Twist(s) => s.take().map(|m| m.map(|(t, _)| t)),
-            CmdVel::Stamped(s) => s.take().map(|m| m.map(|(t, _)| t.twist)),
+            CmdVel::Detecting => Ok(None),
+            CmdVel::Twist(s) => s.take().map(|m| {
+                m.map(|(twist, i)| (Received { twist, stamp: None }, i))
+            }),
+            CmdVel::Stamped(s) => s.take().map(|m| {
+                m.map(|(t, i)| {
+                    let r = Received {
+                        twist: t.twist,
+                        stamp: Some(t.header.stamp),
+                    };
+                    (r, i)
+                })
+            }),
         };
         r.map_err(|e| format!("an undecodable cmd_vel message: {e}"))
     }
@@ -55,14 +104,30 @@ impl CmdVel {
 /// The node, its subscription and publishers.
 pub struct Bridge {
     // Dropped last: the node's entities belong to its participant.
-    _context: Context,
-    _node: Node,
+    context: Context,
+    node: Node,
     cmd_vel: CmdVel,
+    cmd_topic: Name,
+    pubs: Publishers,
+    frames: Frames,
+    /// Last sequence number seen of each `cmd_vel` publisher (bounded: a
+    /// few publishers, cleared past [`MAX_TRACKED_PUBLISHERS`]).
+    last_seq: HashMap<Gid, i64>,
+}
+
+/// Publishers whose sequence numbers [`Bridge`] tracks at most.
+const MAX_TRACKED_PUBLISHERS: usize = 64;
+
+/// The node's publishers.
+struct Publishers {
     odom: Publisher<Odometry>,
     tf: Publisher<TFMessage>,
+    tf_static: Publisher<TFMessage>,
     truth: Publisher<PoseStamped>,
+    mocap: Publisher<PoseStamped>,
+    joints: Publisher<JointState>,
+    description: Publisher<StringMsg>,
     clock: Option<Publisher<Clock>>,
-    frames: Frames,
 }
 
 /// The ros2-client profile of a [`TopicQos`]. A reliable writer waits at
@@ -99,9 +164,68 @@ fn topic_name(namespace: &str, topic: &str) -> anyhow::Result<Name> {
     Name::parse(&full).map_err(|e| anyhow!("`{full}` is not a ROS 2 topic name: {e}"))
 }
 
+/// A publisher on `topic` (under `ns`) of type `pkg/ty` with QoS `q`.
+fn make_publisher<M: Serialize>(
+    node: &mut Node,
+    ns: &str,
+    (t, pkg, ty): (&str, &str, &str),
+    q: TopicQos,
+) -> anyhow::Result<Publisher<M>> {
+    let name = topic_name(ns, t)?;
+    let topic = node
+        .create_topic(&name, MessageTypeName::new(pkg, ty), &profile(q))
+        .map_err(|e| anyhow!("cannot create the topic {name}: {e}"))?;
+    publisher(node, &topic).with_context(|| format!("cannot create the {t} endpoint"))
+}
+
+impl Publishers {
+    fn new(node: &mut Node, ns: &str, clock: bool) -> anyhow::Result<Self> {
+        let geo = "geometry_msgs";
+        Ok(Self {
+            odom: make_publisher(node, ns, ("odom", "nav_msgs", "Odometry"), qos::DEFAULT)?,
+            tf: make_publisher(node, ns, ("tf", "tf2_msgs", "TFMessage"), qos::TF)?,
+            tf_static: make_publisher(
+                node,
+                ns,
+                ("tf_static", "tf2_msgs", "TFMessage"),
+                qos::TF_STATIC,
+            )?,
+            truth: make_publisher(
+                node,
+                ns,
+                ("ground_truth/pose", geo, "PoseStamped"),
+                qos::DEFAULT,
+            )?,
+            mocap: make_publisher(node, ns, ("mocap/pose", geo, "PoseStamped"), qos::DEFAULT)?,
+            joints: make_publisher(
+                node,
+                ns,
+                ("joint_states", "sensor_msgs", "JointState"),
+                qos::DEFAULT,
+            )?,
+            description: make_publisher(
+                node,
+                ns,
+                ("robot_description", "std_msgs", "String"),
+                qos::DESCRIPTION,
+            )?,
+            clock: match clock {
+                true => Some(make_publisher(
+                    node,
+                    ns,
+                    ("/clock", "rosgraph_msgs", "Clock"),
+                    qos::CLOCK,
+                )?),
+                false => None,
+            },
+        })
+    }
+}
+
 impl Bridge {
-    /// Join domain `cfg.domain` and create the node and its topics.
-    pub fn new(cfg: &BridgeConfig) -> anyhow::Result<Self> {
+    /// Join domain `cfg.domain` and create the node and its topics for
+    /// `robot` (whose URDF and fixed transforms are published at once, latched).
+    pub fn new(cfg: &BridgeConfig, robot: &Robot) -> anyhow::Result<Self> {
         let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain))
             .map_err(|e| anyhow!("cannot join DDS domain {}: {e}", cfg.domain))?;
         let ns = if cfg.namespace.is_empty() {
@@ -118,84 +242,146 @@ impl Bridge {
             .new_node(name, options)
             .map_err(|e| anyhow!("cannot create the ROS 2 node: {e}"))?;
         let ns = cfg.namespace.as_str();
-        let topic = |t: &str, pkg: &str, ty: &str, q: TopicQos| {
-            let name = topic_name(ns, t)?;
-            let topic = node
-                .create_topic(&name, MessageTypeName::new(pkg, ty), &profile(q))
-                .map_err(|e| anyhow!("cannot create the topic {name}: {e}"))?;
-            anyhow::Ok(topic)
-        };
-        let cmd_type = if cfg.stamped { "TwistStamped" } else { "Twist" };
-        let t_cmd = topic("cmd_vel", "geometry_msgs", cmd_type, qos::DEFAULT)?;
-        let t_odom = topic("odom", "nav_msgs", "Odometry", qos::DEFAULT)?;
-        let t_tf = topic("tf", "tf2_msgs", "TFMessage", qos::TF)?;
-        let t_truth = topic(
-            "ground_truth/pose",
-            "geometry_msgs",
-            "PoseStamped",
-            qos::DEFAULT,
-        )?;
-        let t_clock = topic("/clock", "rosgraph_msgs", "Clock", qos::CLOCK)?;
-        let err = |what: &str| format!("cannot create the {what} endpoint");
-        let cmd_vel = if cfg.stamped {
-            CmdVel::Stamped(
-                node.create_subscription(&t_cmd, None)
-                    .with_context(|| err("cmd_vel"))?,
-            )
-        } else {
-            CmdVel::Twist(
-                node.create_subscription(&t_cmd, None)
-                    .with_context(|| err("cmd_vel"))?,
-            )
-        };
-        let odom = publisher(&mut node, &t_odom).with_context(|| err("odom"))?;
-        let tf = publisher(&mut node, &t_tf).with_context(|| err("tf"))?;
-        let truth = publisher(&mut node, &t_truth).with_context(|| err("ground_truth/pose"))?;
-        let clock = match cfg.clock {
-            true => Some(publisher(&mut node, &t_clock).with_context(|| err("/clock"))?),
-            false => None,
-        };
-        Ok(Self {
-            _context: context,
-            _node: node,
-            cmd_vel,
-            odom,
-            tf,
-            truth,
-            clock,
+        let pubs = Publishers::new(&mut node, ns, cfg.clock)?;
+        let mut bridge = Self {
+            context,
+            node,
+            cmd_vel: CmdVel::Detecting,
+            cmd_topic: topic_name(ns, "cmd_vel")?,
+            pubs,
             frames: Frames {
                 prefix: ns.trim_start_matches('/').to_string(),
             },
-        })
+            last_seq: HashMap::new(),
+        };
+        if let Some(stamped) = cfg.stamped {
+            bridge.subscribe(stamped)?;
+        }
+        let f = &bridge.frames;
+        let p = &bridge.pubs;
+        send(&p.description, StringMsg { data: urdf(robot, f) }, "robot_description")?;
+        let fixed = static_transforms(robot, Time::default(), f);
+        send(&p.tf_static, fixed, "tf_static")?;
+        Ok(bridge)
+    }
+
+    /// Subscribe to `cmd_vel` as a TwistStamped (`stamped`) or a Twist.
+    fn subscribe(&mut self, stamped: bool) -> anyhow::Result<()> {
+        let ty = if stamped { "TwistStamped" } else { "Twist" };
+        let q = profile(qos::DEFAULT);
+        let t = self
+            .node
+            .create_topic(
+                &self.cmd_topic,
+                MessageTypeName::new("geometry_msgs", ty),
+                &q,
+            )
+            .map_err(|e| anyhow!("cannot create the topic {}: {e}", self.cmd_topic))?;
+        let err = "cannot create the cmd_vel endpoint";
+        self.cmd_vel = if stamped {
+            CmdVel::Stamped(self.node.create_subscription(&t, None).context(err)?)
+        } else {
+            CmdVel::Twist(self.node.create_subscription(&t, None).context(err)?)
+        };
+        Ok(())
+    }
+
+    /// While `cmd_vel`'s type is unknown: the type of the publishers
+    /// discovered on it (Some(true) for TwistStamped), once there is one;
+    /// an `Err` names a publisher of another type.
+    fn discovered_type(&self) -> Result<Option<bool>, String> {
+        let dds_name = format!("rt{}", self.cmd_topic);
+        let writers = self.context.domain_participant().discovered_writers();
+        let mut types = writers
+            .iter()
+            .map(|w| &w.publication_topic_data)
+            .filter(|d| d.topic_name == dds_name)
+            .map(|d| d.type_name.as_str());
+        match types.next() {
+            None => Ok(None),
+            Some(TWIST_STAMPED_DDS) => Ok(Some(true)),
+            Some(TWIST_DDS) => Ok(Some(false)),
+            Some(other) => Err(format!(
+                "a publisher of {other} on {}: cmd_vel takes geometry_msgs/Twist or TwistStamped",
+                self.cmd_topic
+            )),
+        }
+    }
+
+    /// Which type `cmd_vel` is taken as: "Twist", "TwistStamped", or None
+    /// while waiting for a publisher to tell.
+    pub fn cmd_vel_type(&self) -> Option<&'static str> {
+        match self.cmd_vel {
+            CmdVel::Detecting => None,
+            CmdVel::Twist(_) => Some("geometry_msgs/Twist"),
+            CmdVel::Stamped(_) => Some("geometry_msgs/TwistStamped"),
+        }
     }
 
     /// The `cmd_vel` messages that arrived since the last call, at most
     /// `max` (a flood waits for the next call instead of starving the
-    /// loop); a payload that does not decode as a Twist is an `Err` with
-    /// the reason.
-    pub fn take_commands(&self, max: usize) -> Vec<Result<Twist, String>> {
-        let mut out = Vec::new();
-        while out.len() < max {
-            match self.cmd_vel.take() {
-                Ok(Some(twist)) => out.push(Ok(twist)),
-                Ok(None) => break,
-                Err(e) => out.push(Err(e)),
+    /// loop). While the type is being detected, looks at the discovered
+    /// publishers first; `Err` is a publisher of a wrong type or a failed
+    /// subscription, both worth a warning, never a stop.
+    pub fn take_commands(&mut self, max: usize) -> Result<Commands, String> {
+        if let CmdVel::Detecting = self.cmd_vel {
+            match self.discovered_type()? {
+                Some(stamped) => self.subscribe(stamped).map_err(|e| format!("{e:#}"))?,
+                None => return Ok(Commands::default()),
             }
         }
-        out
+        let mut out = Commands::default();
+        while out.messages.len() < max {
+            match self.cmd_vel.take() {
+                Ok(Some((m, info))) => {
+                    out.sent += self.count_sent(&info);
+                    out.messages.push(Ok(m));
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    out.sent += 1;
+                    out.messages.push(Err(e));
+                }
+            }
+        }
+        Ok(out)
     }
 
-    /// Publish `odom`, `tf` and `ground_truth/pose` of `s`, stamped `stamp`.
-    pub fn publish_state(&self, s: &LiveState, stamp: Time) -> anyhow::Result<()> {
-        let f = &self.frames;
-        send(&self.odom, odometry(s, stamp, f), "odom")?;
-        send(&self.tf, odom_transform(s, stamp, f), "tf")?;
-        send(&self.truth, ground_truth(s, stamp), "ground_truth/pose")
+    /// How many messages its publisher sent up to this one since the last
+    /// one taken from it (1 when none was lost).
+    fn count_sent(&mut self, info: &MessageInfo) -> u64 {
+        let seq = info.sequence_number();
+        if self.last_seq.len() >= MAX_TRACKED_PUBLISHERS {
+            self.last_seq.clear();
+        }
+        let before = self.last_seq.insert(info.publisher_gid(), seq);
+        match before {
+            Some(b) if seq > b => (seq - b) as u64,
+            _ => 1,
+        }
+    }
+
+    /// Publish `odom`, `tf` (odom → base_link and the wheels),
+    /// `joint_states` and `ground_truth/pose` of `s`, stamped `stamp`.
+    pub fn publish_state(&self, robot: &Robot, s: &LiveState, stamp: Time) -> anyhow::Result<()> {
+        let (f, p) = (&self.frames, &self.pubs);
+        send(&p.odom, odometry(s, stamp, f), "odom")?;
+        let mut tf = odom_transform(s, stamp, f);
+        tf.transforms.extend(wheel_transforms(robot, s, stamp, f));
+        send(&p.tf, tf, "tf")?;
+        send(&p.joints, joint_state(s, stamp), "joint_states")?;
+        send(&p.truth, ground_truth(s, stamp), "ground_truth/pose")
+    }
+
+    /// Publish a pose sensor's measurement on `mocap/pose`, stamped with
+    /// the instant it was taken.
+    pub fn publish_mocap(&self, measured: PlanarPose, taken: Time) -> anyhow::Result<()> {
+        send(&self.pubs.mocap, mocap_pose(measured, taken), "mocap/pose")
     }
 
     /// Publish `/clock` at `t` (nothing without [`BridgeConfig::clock`]).
     pub fn publish_clock(&self, t: Time) -> anyhow::Result<()> {
-        match &self.clock {
+        match &self.pubs.clock {
             Some(p) => send(p, Clock { clock: t }, "/clock"),
             None => Ok(()),
         }

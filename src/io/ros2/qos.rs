@@ -5,7 +5,13 @@
 //!   (`rmw_qos_profile_default`: reliable, volatile, keep last 10), what
 //!   `diff_drive_controller` subscribes and publishes with.
 //! - `tf`: tf2_ros's `DynamicBroadcasterQoS` (reliable, volatile, keep last 100).
+//! - `joint_states`, `mocap/pose`: rclcpp's default too (what
+//!   `joint_state_broadcaster` and the motion-capture drivers publish with;
+//!   a reliable writer also matches the best-effort readers of
+//!   `SensorDataQoS`).
 //! - `tf_static`: tf2_ros's `StaticBroadcasterQoS` (reliable, transient local, keep last 1).
+//! - `robot_description`: `robot_state_publisher`'s (reliable, transient
+//!   local, keep last 1), so that rviz started later still gets the URDF.
 //! - `/clock`: rclcpp's `ClockQoS`, which the time source of every node with
 //!   `use_sim_time` subscribes with and Gazebo's bridge and `ros2 bag play`
 //!   publish with: `rmw_qos_profile_sensor_data` with depth 1 (best effort,
@@ -47,5 +53,12 @@ pub const TF_STATIC: TopicQos = TopicQos {
 pub const CLOCK: TopicQos = TopicQos {
     reliable: false,
     transient_local: false,
+    depth: 1,
+};
+
+/// `robot_state_publisher`'s `robot_description` profile: `QoS(1).transient_local()`.
+pub const DESCRIPTION: TopicQos = TopicQos {
+    reliable: true,
+    transient_local: true,
     depth: 1,
 };
