@@ -449,3 +449,37 @@ fn the_release_profile_lowers_only_crates_off_the_simulations_path() {
     }
     assert!(lowered > 0, "Cargo.toml: no crate's opt-level is lowered");
 }
+
+/// docs/ros2.md's topic and frame tables are `ros2 sim`'s own
+/// (`io::ros2::topics`, which the node creates its endpoints from); with
+/// `GARCIA_TWIN_UPDATE_DOCS=1` the test rewrites them instead.
+#[test]
+fn the_ros2_topic_and_frame_tables_are_the_nodes() {
+    use garcia_twin::io::ros2::topics::{
+        FRAME_TABLE_BEGIN, FRAME_TABLE_END, TOPIC_TABLE_BEGIN, TOPIC_TABLE_END, frame_table,
+        topic_table,
+    };
+    use garcia_twin::io::{atomic_file, markdown};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/ros2.md");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    let tables = [
+        (TOPIC_TABLE_BEGIN, TOPIC_TABLE_END, topic_table()),
+        (FRAME_TABLE_BEGIN, FRAME_TABLE_END, frame_table()),
+    ];
+    if std::env::var_os("GARCIA_TWIN_UPDATE_DOCS").is_some() {
+        for (begin, end, table) in &tables {
+            text = markdown::replace_between(&text, begin, end, table).unwrap();
+        }
+        atomic_file::write(&path, text.as_bytes()).unwrap();
+        return;
+    }
+    for (begin, end, table) in &tables {
+        let current = markdown::between(&text, begin, end).unwrap();
+        assert_eq!(
+            current,
+            table.trim(),
+            "docs/ros2.md: a table is stale; \
+             GARCIA_TWIN_UPDATE_DOCS=1 cargo test --release --test docs rewrites it"
+        );
+    }
+}

@@ -34,6 +34,12 @@ pub struct Ros2SimArgs {
     /// DDS domain id, 0 to 232 [default: ROS_DOMAIN_ID, else 0].
     #[arg(long, value_name = "ID")]
     pub domain: Option<String>,
+    /// Keep DDS to the interface of this address (multicast and discovery announcements) [default: every interface].
+    #[arg(long, value_name = "ADDR")]
+    pub interface: Option<String>,
+    /// Control and publishing rate [Hz]: a whole number of physics steps per period [default: 50, diff_drive_controller's publish_rate].
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
     /// Run as fast as possible on simulated time and publish /clock.
     #[arg(long)]
     pub sim_time: bool,
@@ -83,6 +89,8 @@ fn cmd_sim(a: &Ros2SimArgs) -> anyhow::Result<ExitCode> {
     let opts = SimOptions {
         domain,
         stamped: a.stamped.then_some(true),
+        interface: a.interface.as_deref().map(interface).transpose()?,
+        rate_hz: a.rate.unwrap_or(ros2_sim::RATE_HZ),
         sim_time: a.sim_time,
         duration,
     };
@@ -92,7 +100,11 @@ fn cmd_sim(a: &Ros2SimArgs) -> anyhow::Result<ExitCode> {
         "real time"
     };
     for r in &robots {
-        let ns = if r.namespace.is_empty() { "/" } else { r.namespace };
+        let ns = if r.namespace.is_empty() {
+            "/"
+        } else {
+            r.namespace
+        };
         errln!(
             "ros2 sim: {} on domain {domain}, namespace {ns}, {pace}",
             r.scenario.name
@@ -162,6 +174,22 @@ fn namespaces(arg: Option<&str>, robots: usize) -> anyhow::Result<Vec<String>> {
     Ok(list)
 }
 
+/// An interface's IP address (`192.168.1.20`, `127.0.0.1`, `fe80::1`).
+fn interface(s: &str) -> anyhow::Result<std::net::IpAddr> {
+    s.trim().parse().map_err(|_| {
+        flags()
+            .err(
+                "--interface",
+                format!(
+                    "`{}` is not an IP address: give the address of the one interface DDS should use, \
+                     as `ip -br addr` shows it (192.168.1.20)",
+                    s.escape_debug()
+                ),
+            )
+            .into()
+    })
+}
+
 /// A DDS domain id: a whole number from 0 to 232.
 fn domain_id(key: &str, s: &str) -> anyhow::Result<u16> {
     match s.trim().parse::<u16>() {
@@ -222,6 +250,12 @@ mod tests {
         assert_eq!(namespace("robot1").unwrap(), "/robot1");
         assert_eq!(namespace("/a/b_2").unwrap(), "/a/b_2");
         assert_eq!(namespace("/").unwrap(), "");
+        assert_eq!(interface(" 127.0.0.1").unwrap().to_string(), "127.0.0.1");
+        let e = interface("eth0").unwrap_err().to_string();
+        assert!(
+            e.contains("--interface") && e.contains("not an IP address"),
+            "{e}"
+        );
         assert_eq!(namespaces(None, 1).unwrap(), [""]);
         assert_eq!(namespaces(None, 2).unwrap(), ["/robot1", "/robot2"]);
         assert_eq!(namespaces(Some("a,/b"), 2).unwrap(), ["/a", "/b"]);

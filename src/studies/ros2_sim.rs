@@ -19,7 +19,7 @@ use crate::sim::scenario::Scenario;
 use crate::sim::sensor::PoseSensor;
 
 /// `diff_drive_controller`'s default `publish_rate` \[Hz\]: the control and
-/// publishing period of the bridge.
+/// publishing period of the bridge unless `--rate` says otherwise.
 pub const RATE_HZ: f64 = 50.0;
 
 /// Most `cmd_vel` messages taken in one period; the rest wait for the next
@@ -45,6 +45,10 @@ pub struct SimOptions {
     pub domain: u16,
     /// `cmd_vel` as TwistStamped (true), Twist (false), or detected (None).
     pub stamped: Option<bool>,
+    /// Control and publishing rate \[Hz\] (a whole number of physics steps per period).
+    pub rate_hz: f64,
+    /// The one interface DDS uses (None: all).
+    pub interface: Option<std::net::IpAddr>,
     /// Run as fast as possible on simulated time (stamps and `/clock`)
     /// instead of paced to the wall clock, stamped with the system time.
     pub sim_time: bool,
@@ -131,6 +135,7 @@ impl Live {
             namespace: spec.namespace.to_string(),
             clock,
             stamped: opts.stamped,
+            interface: opts.interface,
         };
         let twin = LiveTwin::new(sc, PlantKind::Twin)?;
         let mut sensor = PoseSensor::new(&sc.sensor, sc.clock(), sc.seed)
@@ -199,7 +204,7 @@ pub fn run(
     stop: &AtomicBool,
     warn: &mut dyn FnMut(&str),
 ) -> anyhow::Result<SimReport> {
-    let per_period = control_period(robots)?;
+    let per_period = control_period(robots, opts.rate_hz)?;
     let mut live = Vec::with_capacity(robots.len());
     for (i, spec) in robots.iter().enumerate() {
         live.push(Live::new(spec, opts, opts.sim_time && i == 0)?);
@@ -257,12 +262,22 @@ pub fn run(
 
 /// The physics steps of one control period, the same for every robot (they
 /// share one clock and one `/clock`).
-fn control_period(robots: &[RobotSpec]) -> anyhow::Result<u64> {
+fn control_period(robots: &[RobotSpec], rate_hz: f64) -> anyhow::Result<u64> {
     let first = robots
         .first()
         .ok_or_else(|| anyhow::anyhow!("ros2 sim needs at least one scenario"))?;
     let c0 = first.scenario.clock();
-    let n = c0.steps_in(1.0 / RATE_HZ).max(1);
+    let steps = 1.0 / (rate_hz * c0.dt());
+    let n = steps.round();
+    if !(n >= 1.0 && (steps - n).abs() < 1e-6) {
+        anyhow::bail!(
+            "`--rate`: {rate_hz} Hz is not a whole number of physics steps per period \
+             (physics_dt = {} s in {}): give a rate of 1/(k dt) Hz for a whole number k >= 1",
+            c0.dt(),
+            first.scenario.source.display()
+        );
+    }
+    let n = n as u64;
     for r in &robots[1..] {
         let c = r.scenario.clock();
         if (c.dt() - c0.dt()).abs() > 1e-15 {
@@ -308,16 +323,19 @@ pub fn stamp_problem(stamp: Time, now: Time) -> Option<String> {
 /// counting and warning about the bad ones and about a flood.
 fn take_commands(r: &mut Live, now: Time, period: f64, warn: &mut dyn FnMut(&str)) {
     let t = r.twin.t();
-    let cmds = match r.bridge.take_commands(MAX_COMMANDS_PER_PERIOD) {
-        Ok(c) => c,
-        Err(e) => {
-            if r.graph_warning.as_deref() != Some(e.as_str()) {
-                warn(&format!("t = {t:.3} s: {e}"));
-                r.graph_warning = Some(e);
-            }
-            Commands::default()
+    let (cmds, graph) = match r.bridge.take_commands(MAX_COMMANDS_PER_PERIOD) {
+        Ok(mut c) => {
+            let w = c.warning.take();
+            (c, w)
         }
+        Err(e) => (Commands::default(), Some(e)),
     };
+    if let Some(e) = graph
+        && r.graph_warning.as_deref() != Some(e.as_str())
+    {
+        warn(&format!("t = {t:.3} s: {e}"));
+        r.graph_warning = Some(e);
+    }
     let hz = cmds.sent as f64 / period;
     let flooded = hz > FLOOD_RATE_HZ;
     if flooded {
@@ -367,6 +385,9 @@ mod tests {
         let e = stamp_problem(Time::from_seconds(101.0), now).unwrap();
         assert!(e.contains("1.000 s in the future"), "{e}");
         let e = stamp_problem(Time::from_seconds(99.0), now).unwrap();
-        assert!(e.contains("1.000 s ago") && e.contains("cmd_vel_timeout"), "{e}");
+        assert!(
+            e.contains("1.000 s ago") && e.contains("cmd_vel_timeout"),
+            "{e}"
+        );
     }
 }

@@ -2,14 +2,16 @@
 //! `ros2-client` (pure Rust on RustDDS; no ROS install). [`msg`] holds the
 //! message types, [`qos`] the QoS each topic takes (the ROS defaults), and
 //! [`node`] (with the `ros2` cargo feature, on by default) the node with its
-//! publishers and its `cmd_vel` subscription. docs/ros2.md has the topic and
-//! frame table.
+//! publishers and its `cmd_vel` subscription, [`robot`] the robot's body
+//! (URDF, joints, fixed transforms, pose sensor) and [`topics`] every topic
+//! and frame once, from which docs/ros2.md's tables are generated.
 
 pub mod msg;
 #[cfg(feature = "ros2")]
 pub mod node;
 pub mod qos;
 pub mod robot;
+pub mod topics;
 
 use crate::model::geometry::Pose as PlanarPose;
 use crate::sim::live::LiveState;

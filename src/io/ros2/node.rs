@@ -18,8 +18,9 @@ use serde::Serialize;
 use super::msg::{
     Clock, JointState, Odometry, PoseStamped, StringMsg, TFMessage, Time, Twist, TwistStamped,
 };
-use super::qos::{self, TopicQos};
+use super::qos::TopicQos;
 use super::robot::{joint_state, mocap_pose, static_transforms, urdf, wheel_transforms};
+use super::topics;
 use super::{Frames, ground_truth, odom_transform, odometry};
 use crate::model::geometry::Pose as PlanarPose;
 use crate::model::robot::Robot;
@@ -43,6 +44,27 @@ pub struct BridgeConfig {
     /// `cmd_vel` is `geometry_msgs/TwistStamped` (true) or `Twist` (false);
     /// None: the type of the first publisher discovered on it.
     pub stamped: Option<bool>,
+    /// Use only the interface of this address for multicast and announce
+    /// only it in discovery (RustDDS's `with_only_networks`); None: every
+    /// multicast-capable interface.
+    pub interface: Option<std::net::IpAddr>,
+}
+
+/// The DDS participant of `cfg` (its domain, and its interface if given).
+fn join(cfg: &BridgeConfig) -> anyhow::Result<Context> {
+    let err = |e: &dyn std::fmt::Display| anyhow!("cannot join DDS domain {}: {e}", cfg.domain);
+    match cfg.interface {
+        None => {
+            Context::with_options(ContextOptions::new().domain_id(cfg.domain)).map_err(|e| err(&e))
+        }
+        Some(ip) => {
+            let dp = ros2_client::dds::rustdds::DomainParticipantBuilder::new(cfg.domain)
+                .with_only_networks([ip])
+                .build()
+                .map_err(|e| err(&e))?;
+            Context::from_domain_participant(dp).map_err(|e| err(&e))
+        }
+    }
 }
 
 /// The DDS type name of `geometry_msgs/TwistStamped` (what discovery reports).
@@ -77,6 +99,9 @@ pub struct Commands {
     /// Messages the publishers sent since the last call, by their sequence
     /// numbers (more than were taken when the reader's queue overflowed).
     pub sent: u64,
+    /// Something about `cmd_vel`'s publishers worth a warning (a publisher
+    /// of the other type).
+    pub warning: Option<String>,
 }
 
 impl CmdVel {
@@ -84,9 +109,9 @@ impl CmdVel {
     fn take(&self) -> Result<Option<(Received, MessageInfo)>, String> {
         let r = match self {
             CmdVel::Detecting => Ok(None),
-            CmdVel::Twist(s) => s.take().map(|m| {
-                m.map(|(twist, i)| (Received { twist, stamp: None }, i))
-            }),
+            CmdVel::Twist(s) => s
+                .take()
+                .map(|m| m.map(|(twist, i)| (Received { twist, stamp: None }, i))),
             CmdVel::Stamped(s) => s.take().map(|m| {
                 m.map(|(t, i)| {
                     let r = Received {
@@ -113,7 +138,13 @@ pub struct Bridge {
     /// Last sequence number seen of each `cmd_vel` publisher (bounded: a
     /// few publishers, cleared past [`MAX_TRACKED_PUBLISHERS`]).
     last_seq: HashMap<Gid, i64>,
+    /// Calls of [`Bridge::take_commands`] so far.
+    calls: u64,
 }
+
+/// Every this many calls [`Bridge::take_commands`] looks for publishers of
+/// the other `cmd_vel` type.
+const GRAPH_CHECK_CALLS: u64 = 50;
 
 /// Publishers whose sequence numbers [`Bridge`] tracks at most.
 const MAX_TRACKED_PUBLISHERS: usize = 64;
@@ -164,58 +195,32 @@ fn topic_name(namespace: &str, topic: &str) -> anyhow::Result<Name> {
     Name::parse(&full).map_err(|e| anyhow!("`{full}` is not a ROS 2 topic name: {e}"))
 }
 
-/// A publisher on `topic` (under `ns`) of type `pkg/ty` with QoS `q`.
+/// A publisher of topic `t` under `ns`, with its type and QoS.
 fn make_publisher<M: Serialize>(
     node: &mut Node,
     ns: &str,
-    (t, pkg, ty): (&str, &str, &str),
-    q: TopicQos,
+    t: &topics::Topic,
 ) -> anyhow::Result<Publisher<M>> {
-    let name = topic_name(ns, t)?;
+    let name = topic_name(ns, t.name)?;
+    let ty = MessageTypeName::new(t.package, t.type_name);
     let topic = node
-        .create_topic(&name, MessageTypeName::new(pkg, ty), &profile(q))
+        .create_topic(&name, ty, &profile(t.qos))
         .map_err(|e| anyhow!("cannot create the topic {name}: {e}"))?;
-    publisher(node, &topic).with_context(|| format!("cannot create the {t} endpoint"))
+    publisher(node, &topic).with_context(|| format!("cannot create the {} endpoint", t.name))
 }
 
 impl Publishers {
     fn new(node: &mut Node, ns: &str, clock: bool) -> anyhow::Result<Self> {
-        let geo = "geometry_msgs";
         Ok(Self {
-            odom: make_publisher(node, ns, ("odom", "nav_msgs", "Odometry"), qos::DEFAULT)?,
-            tf: make_publisher(node, ns, ("tf", "tf2_msgs", "TFMessage"), qos::TF)?,
-            tf_static: make_publisher(
-                node,
-                ns,
-                ("tf_static", "tf2_msgs", "TFMessage"),
-                qos::TF_STATIC,
-            )?,
-            truth: make_publisher(
-                node,
-                ns,
-                ("ground_truth/pose", geo, "PoseStamped"),
-                qos::DEFAULT,
-            )?,
-            mocap: make_publisher(node, ns, ("mocap/pose", geo, "PoseStamped"), qos::DEFAULT)?,
-            joints: make_publisher(
-                node,
-                ns,
-                ("joint_states", "sensor_msgs", "JointState"),
-                qos::DEFAULT,
-            )?,
-            description: make_publisher(
-                node,
-                ns,
-                ("robot_description", "std_msgs", "String"),
-                qos::DESCRIPTION,
-            )?,
+            odom: make_publisher(node, ns, &topics::ODOM)?,
+            tf: make_publisher(node, ns, &topics::TF)?,
+            tf_static: make_publisher(node, ns, &topics::TF_STATIC)?,
+            truth: make_publisher(node, ns, &topics::GROUND_TRUTH)?,
+            mocap: make_publisher(node, ns, &topics::MOCAP)?,
+            joints: make_publisher(node, ns, &topics::JOINT_STATES)?,
+            description: make_publisher(node, ns, &topics::ROBOT_DESCRIPTION)?,
             clock: match clock {
-                true => Some(make_publisher(
-                    node,
-                    ns,
-                    ("/clock", "rosgraph_msgs", "Clock"),
-                    qos::CLOCK,
-                )?),
+                true => Some(make_publisher(node, ns, &topics::CLOCK)?),
                 false => None,
             },
         })
@@ -226,8 +231,7 @@ impl Bridge {
     /// Join domain `cfg.domain` and create the node and its topics for
     /// `robot` (whose URDF and fixed transforms are published at once, latched).
     pub fn new(cfg: &BridgeConfig, robot: &Robot) -> anyhow::Result<Self> {
-        let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain))
-            .map_err(|e| anyhow!("cannot join DDS domain {}: {e}", cfg.domain))?;
+        let context = join(cfg)?;
         let ns = if cfg.namespace.is_empty() {
             "/"
         } else {
@@ -247,19 +251,26 @@ impl Bridge {
             context,
             node,
             cmd_vel: CmdVel::Detecting,
-            cmd_topic: topic_name(ns, "cmd_vel")?,
+            cmd_topic: topic_name(ns, topics::CMD_VEL.name)?,
             pubs,
             frames: Frames {
                 prefix: ns.trim_start_matches('/').to_string(),
             },
             last_seq: HashMap::new(),
+            calls: 0,
         };
         if let Some(stamped) = cfg.stamped {
             bridge.subscribe(stamped)?;
         }
         let f = &bridge.frames;
         let p = &bridge.pubs;
-        send(&p.description, StringMsg { data: urdf(robot, f) }, "robot_description")?;
+        send(
+            &p.description,
+            StringMsg {
+                data: urdf(robot, f),
+            },
+            "robot_description",
+        )?;
         let fixed = static_transforms(robot, Time::default(), f);
         send(&p.tf_static, fixed, "tf_static")?;
         Ok(bridge)
@@ -267,15 +278,12 @@ impl Bridge {
 
     /// Subscribe to `cmd_vel` as a TwistStamped (`stamped`) or a Twist.
     fn subscribe(&mut self, stamped: bool) -> anyhow::Result<()> {
-        let ty = if stamped { "TwistStamped" } else { "Twist" };
-        let q = profile(qos::DEFAULT);
+        let c = topics::CMD_VEL;
+        let ty = if stamped { "TwistStamped" } else { c.type_name };
+        let q = profile(c.qos);
         let t = self
             .node
-            .create_topic(
-                &self.cmd_topic,
-                MessageTypeName::new("geometry_msgs", ty),
-                &q,
-            )
+            .create_topic(&self.cmd_topic, MessageTypeName::new(c.package, ty), &q)
             .map_err(|e| anyhow!("cannot create the topic {}: {e}", self.cmd_topic))?;
         let err = "cannot create the cmd_vel endpoint";
         self.cmd_vel = if stamped {
@@ -286,23 +294,52 @@ impl Bridge {
         Ok(())
     }
 
-    /// While `cmd_vel`'s type is unknown: the type of the publishers
-    /// discovered on it (Some(true) for TwistStamped), once there is one;
-    /// an `Err` names a publisher of another type.
-    fn discovered_type(&self) -> Result<Option<bool>, String> {
+    /// The DDS type names of the publishers discovered on `cmd_vel`.
+    fn publisher_types(&self) -> Vec<String> {
         let dds_name = format!("rt{}", self.cmd_topic);
         let writers = self.context.domain_participant().discovered_writers();
-        let mut types = writers
-            .iter()
-            .map(|w| &w.publication_topic_data)
+        writers
+            .into_iter()
+            .map(|w| w.publication_topic_data)
             .filter(|d| d.topic_name == dds_name)
-            .map(|d| d.type_name.as_str());
-        match types.next() {
+            .map(|d| d.type_name)
+            .collect()
+    }
+
+    /// While `cmd_vel`'s type is unknown: the type of the first publisher of
+    /// a Twist or TwistStamped discovered on it (Some(true) for
+    /// TwistStamped); an `Err` names a publisher of another type.
+    fn discovered_type(&self) -> Result<Option<bool>, String> {
+        let types = self.publisher_types();
+        for t in &types {
+            match t.as_str() {
+                TWIST_STAMPED_DDS => return Ok(Some(true)),
+                TWIST_DDS => return Ok(Some(false)),
+                _ => {}
+            }
+        }
+        match types.first() {
             None => Ok(None),
-            Some(TWIST_STAMPED_DDS) => Ok(Some(true)),
-            Some(TWIST_DDS) => Ok(Some(false)),
             Some(other) => Err(format!(
                 "a publisher of {other} on {}: cmd_vel takes geometry_msgs/Twist or TwistStamped",
+                self.cmd_topic
+            )),
+        }
+    }
+
+    /// Once subscribed: a publisher on `cmd_vel` of another type than the
+    /// one taken (its messages do not reach the node), if there is one.
+    fn mismatched_publisher(&self) -> Result<(), String> {
+        let ours = match self.cmd_vel {
+            CmdVel::Detecting => return Ok(()),
+            CmdVel::Twist(_) => TWIST_DDS,
+            CmdVel::Stamped(_) => TWIST_STAMPED_DDS,
+        };
+        match self.publisher_types().into_iter().find(|t| t != ours) {
+            None => Ok(()),
+            Some(other) => Err(format!(
+                "a publisher of {other} on {}, which is taken as {ours} (the first publisher's \
+                 type, or --stamped): its messages do not reach the twin",
                 self.cmd_topic
             )),
         }
@@ -330,7 +367,12 @@ impl Bridge {
                 None => return Ok(Commands::default()),
             }
         }
+        // The graph once a second at 50 Hz: a publisher that joined later with the other type.
+        self.calls += 1;
         let mut out = Commands::default();
+        if self.calls % GRAPH_CHECK_CALLS == 0 {
+            out.warning = self.mismatched_publisher().err();
+        }
         while out.messages.len() < max {
             match self.cmd_vel.take() {
                 Ok(Some((m, info))) => {

@@ -289,6 +289,9 @@ mod tests {
         assert_eq!(tf[1].transform.translation.y, -0.0889);
         let js = joint_state(&s, Time::default());
         assert_eq!(js.name, ["left_wheel_joint", "right_wheel_joint"]);
-        assert_eq!((js.position[1], js.velocity[1]), (-std::f64::consts::PI, -2.0));
+        assert_eq!(
+            (js.position[1], js.velocity[1]),
+            (-std::f64::consts::PI, -2.0)
+        );
     }
 }
