@@ -340,6 +340,11 @@ def collect(a, T, robots, clock_r, clock, bad_writer):
         robots[0].cmd.write(twist_of(a, T, v, w))
     for _ in range(a.malformed):
         bad_writer.write((T["BadTwistStamped"] if a.stamped else T["BadTwist"])(b=7))
+    if a.malformed:
+        # Let the twin take them (15 periods) before anything can push them out of its keep-last-10 queue.
+        for _ in range(30):
+            drain()
+            time.sleep(0.01)
     if a.flood_seconds > 0:
         flood(a, T, robots[0], t0, drain)
     n = int(round(a.cmd_seconds * a.rate))
