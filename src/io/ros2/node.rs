@@ -370,7 +370,7 @@ impl Bridge {
         // The graph once a second at 50 Hz: a publisher that joined later with the other type.
         self.calls += 1;
         let mut out = Commands::default();
-        if self.calls % GRAPH_CHECK_CALLS == 0 {
+        if self.calls.is_multiple_of(GRAPH_CHECK_CALLS) {
             out.warning = self.mismatched_publisher().err();
         }
         while out.messages.len() < max {
