@@ -42,6 +42,9 @@ pub struct RunArgs {
     /// Write the run as a log (CSV log format: t, measured pose, commands sent), for replay and calibrate.
     #[arg(long, value_name = "FILE")]
     pub log: Option<PathBuf>,
+    /// Write the run as a ROS 2 bag in MCAP (cmd_vel, odom, tf, mocap/pose, ground_truth/pose, joint_states).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub bag: Option<PathBuf>,
     #[command(flatten)]
     pub settle: SettleArgs,
     /// Seed of the sensor noise [default: the scenario's].
@@ -132,7 +135,7 @@ fn open_recorder(
     Ok((out_file, Some(recorder)))
 }
 
-/// Write the run's `--csv` trace and `--log`, if asked for.
+/// Write the run's `--csv` trace, `--log` and `--bag`, if asked for.
 fn write_files(a: &RunArgs, sc: &Scenario, report: &RunReport) -> anyhow::Result<()> {
     if let Some(csv) = &a.csv {
         crate::io::trace_csv::write(csv, &report.trace.samples)?;
@@ -142,6 +145,9 @@ fn write_files(a: &RunArgs, sc: &Scenario, report: &RunReport) -> anyhow::Result
             log,
             &crate::io::run_log::run_rows(sc, &report.trace.samples),
         )?;
+    }
+    if let Some(bag) = &a.bag {
+        crate::io::run_log::bag_write::write_run(bag, sc, &report.trace.samples)?;
     }
     Ok(())
 }
@@ -155,6 +161,9 @@ pub(super) fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(log) = &a.log {
         check_writable(log).with_context(|| format!("`--log` {}", log.display()))?;
+    }
+    if let Some(bag) = &a.bag {
+        check_writable(bag).with_context(|| format!("`--bag` {}", bag.display()))?;
     }
     flags().positive("--pose-rate", a.pose_rate)?;
     let (out_file, mut recorder) = open_recorder(a, &sc)?;

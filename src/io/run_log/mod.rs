@@ -19,7 +19,9 @@
 //! per log in [`Log::warnings`].
 
 pub mod bag;
+pub mod bag_write;
 pub mod cdr;
+pub mod cdr_encode;
 pub mod csv;
 pub mod mrclam;
 

@@ -1,0 +1,109 @@
+//! `run --bag`: a scenario run written as a ROS 2 bag in MCAP, read back by
+//! garcia-twin's own bag reader and by `replay`.
+
+mod common;
+
+use common::*;
+use garcia_twin::io::run_log::{Log, LogSpec};
+
+fn spec(pose: &str) -> LogSpec {
+    LogSpec {
+        pose_topic: Some(pose.to_owned()),
+        command_topic: Some("/cmd_vel".to_owned()),
+        ..LogSpec::default()
+    }
+}
+
+/// The bag's measured poses and commands are the CSV log's of the same run
+/// (`run --log`: a second, text, path to the same numbers), and its ground
+/// truth and odometry topics read as poses too.
+#[test]
+fn run_bag_holds_the_run_logs_series() {
+    let dir = scratch("run-bag");
+    let (bag, csv) = (dir.join("run.mcap"), dir.join("run.csv"));
+    output_ok(
+        bin()
+            .args(["run", "--no-record", "--duration", "10", "--bag"])
+            .arg(&bag)
+            .arg("--log")
+            .arg(&csv),
+    );
+    assert_eq!(temporaries(&dir), Vec::<String>::new());
+    let b = Log::read(&bag, &spec("/mocap/pose")).unwrap();
+    let c = Log::read(&csv, &LogSpec::default()).unwrap();
+    assert_eq!(b.poses.len(), c.poses.len());
+    assert_eq!(b.poses.len(), 1201, "10 s at 120 Hz, both ends");
+    for (x, y) in b.poses.iter().zip(&c.poses) {
+        assert!((x.t - y.t).abs() < 1e-9, "{} vs {}", x.t, y.t);
+        assert_eq!((x.value.x, x.value.y), (y.value.x, y.value.y));
+        // The bag holds a quaternion: its yaw comes back within rounding.
+        assert!((x.value.psi - y.value.psi).abs() < 1e-12);
+    }
+    let (bt, ct) = (b.twist.unwrap(), c.twist.unwrap());
+    assert_eq!(bt.len(), ct.len());
+    for (x, y) in bt.iter().zip(&ct) {
+        assert!((x.t - y.t).abs() < 1e-9);
+        assert_eq!(x.value, y.value);
+    }
+    // Ground truth and encoder odometry: the robot moved (the path starts
+    // 0.5 m off), and odom starts at its own origin (REP 105).
+    let gt = Log::read(&bag, &spec("/ground_truth/pose")).unwrap();
+    let od = Log::read(&bag, &spec("/odom")).unwrap();
+    let p0 = od.poses[0].value;
+    assert_eq!((p0.x, p0.y, p0.psi), (0.0, 0.0, 0.0));
+    let (g, o) = (
+        gt.poses.last().unwrap().value,
+        od.poses.last().unwrap().value,
+    );
+    let moved = |p: garcia_twin::model::geometry::Pose| p.x.hypot(p.y);
+    assert!(
+        moved(o) > 1.0 && (moved(g) - moved(o)).abs() < 2.5,
+        "{g:?} {o:?}"
+    );
+}
+
+/// `replay` of the twin's own bag, from rest as the run started: the whole
+/// log replays to within a micrometre, and 1 s windows within 0.1 mm rms.
+#[test]
+fn replay_of_the_twins_own_bag_is_exact() {
+    let dir = scratch("run-bag-replay");
+    let bag = dir.join("run.mcap");
+    output_ok(
+        bin()
+            .args(["run", "--no-record", "--duration", "20", "--bag"])
+            .arg(&bag),
+    );
+    let v = json_of(
+        bin()
+            .arg("replay")
+            .arg(&bag)
+            .args(["--pose-topic", "/mocap/pose", "--start", "rest"])
+            .args(["--no-record", "--json", "--horizons", "1"]),
+    );
+    let twin = &v["twin"];
+    let max = twin["max_position_m"].as_f64().unwrap();
+    assert!(max < 1e-6, "whole-log max position error {max} m: {v}");
+    let h = twin["horizons"][0]["rms_position_m"].as_f64().unwrap();
+    assert!(h < 1e-4, "1 s windows: rms {h} m");
+}
+
+/// SIGTERM mid-run: the run stops at a step boundary and the bag of what
+/// ran is complete (footer, readable), with no temporary left.
+#[test]
+fn sigterm_mid_run_leaves_a_complete_bag() {
+    let dir = scratch("run-bag-sigterm");
+    let bag = dir.join("cut.mcap");
+    let t0 = std::time::Instant::now();
+    let (status, err) = signal_when(
+        bin()
+            .args(["run", "--no-record", "--duration", "3000", "--bag"])
+            .arg(&bag),
+        "TERM",
+        |_| t0.elapsed().as_millis() > 400,
+    );
+    assert_eq!(status.code(), Some(130), "{status:?}: {err:?}");
+    let log = Log::read(&bag, &spec("/mocap/pose")).unwrap();
+    let n = log.poses.len();
+    assert!(n > 100 && n < 3000 * 120, "{n} poses");
+    assert_eq!(file_names(&dir), vec!["cut.mcap".to_string()]);
+}
