@@ -11,6 +11,9 @@ use crate::interrupt;
 use crate::io::ros2::node::{BridgeConfig, MAX_DOMAIN_ID};
 use crate::studies::ros2_sim::{self, SimOptions};
 
+mod shadow;
+pub use shadow::Ros2ShadowArgs;
+
 #[derive(Debug, Clone, Args)]
 pub struct Ros2Args {
     #[command(subcommand)]
@@ -22,6 +25,8 @@ pub struct Ros2Args {
 pub enum Ros2Command {
     /// The scenario's twin as a ROS 2 robot: takes cmd_vel, publishes odom, tf, ground_truth/pose.
     Sim(Ros2SimArgs),
+    /// A live twin beside a real robot: its commands drive the twin, its pose re-anchors it; twin/divergence alarms.
+    Shadow(Ros2ShadowArgs),
 }
 
 #[derive(Debug, Clone, Args)]
@@ -48,6 +53,7 @@ pub struct Ros2SimArgs {
 pub(super) fn cmd_ros2(a: &Ros2Args) -> anyhow::Result<ExitCode> {
     match &a.command {
         Ros2Command::Sim(s) => cmd_sim(s),
+        Ros2Command::Shadow(s) => shadow::cmd_shadow(s),
     }
 }
 
@@ -57,12 +63,7 @@ fn cmd_sim(a: &Ros2SimArgs) -> anyhow::Result<ExitCode> {
         .duration
         .map(|d| f.positive("--duration", d))
         .transpose()?;
-    let env = std::env::var("ROS_DOMAIN_ID").ok();
-    let domain = match (&a.domain, env.as_deref()) {
-        (Some(d), _) => domain_id("--domain", d)?,
-        (None, Some(d)) if !d.trim().is_empty() => domain_id("ROS_DOMAIN_ID", d)?,
-        _ => 0,
-    };
+    let domain = domain_arg(a.domain.as_deref())?;
     let namespace = namespace(a.namespace.as_deref().unwrap_or(""))?;
     let sc = load_scenario(a.scenario.as_deref(), None, None)?;
     let opts = SimOptions {
@@ -102,6 +103,16 @@ fn cmd_sim(a: &Ros2SimArgs) -> anyhow::Result<ExitCode> {
     );
     // Stopped by a signal on request: the normal end of a node without --duration.
     Ok(ExitCode::SUCCESS)
+}
+
+/// The domain: `--domain`, else `ROS_DOMAIN_ID`, else 0.
+fn domain_arg(flag: Option<&str>) -> anyhow::Result<u16> {
+    let env = std::env::var("ROS_DOMAIN_ID").ok();
+    Ok(match (flag, env.as_deref()) {
+        (Some(d), _) => domain_id("--domain", d)?,
+        (None, Some(d)) if !d.trim().is_empty() => domain_id("ROS_DOMAIN_ID", d)?,
+        _ => 0,
+    })
 }
 
 /// A DDS domain id: a whole number from 0 to 232.

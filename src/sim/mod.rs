@@ -23,6 +23,7 @@ pub mod open_loop;
 pub mod plant;
 pub mod scenario;
 pub mod sensor;
+pub mod shadow;
 pub mod trace;
 
 pub use closed_loop::{

@@ -9,6 +9,8 @@ pub mod msg;
 #[cfg(feature = "ros2")]
 pub mod node;
 pub mod qos;
+#[cfg(feature = "ros2")]
+pub mod shadow_node;
 
 use crate::model::geometry::Pose as PlanarPose;
 use crate::sim::live::LiveState;

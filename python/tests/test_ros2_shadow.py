@@ -1,0 +1,92 @@
+"""`garcia-twin ros2 shadow` against a robot replayed as live topics by a Cyclone DDS peer (shadow_peer.py).
+
+The robot is a log the twin made (`run --log`): the clean one of the paper's scenario, and one made with the
+left wheel 10 % small (`robot.wheel_radius_left`), which the shadow's nominal twin does not know. Each test
+runs the peer and the shadow in a private network namespace of its own (`unshare -n`, loopback with
+multicast), as test_ros2.py does; the peer refuses to start DDS unless `lo` is the only interface.
+"""
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+from conftest import PAPER, ROOT, cli_binary
+from test_ros2 import NETNS, private_netns_or_skip
+
+pytest.importorskip("cyclonedds", reason="the ROS 2 tests need the cyclonedds package (pip install cyclonedds)")
+
+PEER = pathlib.Path(__file__).with_name("shadow_peer.py")
+SECONDS = 8.0
+THRESHOLD_M, THRESHOLD_RAD = 0.015, 0.06
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("shadow")
+    asset = (ROOT / "assets" / "garcia.toml").as_posix()
+    text = PAPER.read_text().replace('asset = "../assets/garcia.toml"',
+                                     f'asset = "{asset}"\nwheel_radius_left = {0.0508 * 0.9}')
+    assert "wheel_radius_left" in text
+    small = d / "small_wheel.toml"
+    small.write_text(text)
+    out = {}
+    for name, sc in [("clean", PAPER), ("small", small)]:
+        out[name] = d / f"{name}.csv"
+        subprocess.run([str(cli_binary()), "run", str(sc), "--no-record", "--duration", "10", "--log",
+                        str(out[name])], cwd=ROOT, check=True, capture_output=True, timeout=120)
+    out["dir"] = d
+    return out
+
+
+def shadow(log, *shadow_args, kill=False):
+    """The peer replaying `log` to a shadow, both in a fresh network namespace; the peer's JSON report."""
+    private_netns_or_skip()
+    cmd = ["unshare", "-n", "sh", "-c", NETNS, "sh", sys.executable, str(PEER), "--log", str(log),
+           "--seconds", str(SECONDS), *(["--kill"] if kill else []), "--", str(cli_binary()), "ros2", "shadow",
+           "--duration", "90", "--threshold-m", str(THRESHOLD_M), "--threshold-rad", str(THRESHOLD_RAD),
+           *shadow_args]
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, f"peer failed ({p.returncode}):\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}"
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    assert "error" not in r, r
+    return r
+
+
+def alarms(r):
+    return [d for d in r["divergence"] if d["x"] > THRESHOLD_M or abs(d["y"]) > THRESHOLD_RAD]
+
+
+def test_a_small_wheel_raises_the_alarm_within_5_s(logs):
+    r = shadow(logs["small"], "--json")
+    assert r["twin_rc"] == 0, r["twin_stderr"]
+    rep = json.loads(r["twin_stdout"].strip().splitlines()[-1])
+    # One divergence per 1 s window, on the topic and in the report alike.
+    assert len(r["divergence"]) >= SECONDS - 2 and rep["windows"] >= len(r["divergence"])
+    first = alarms(r)
+    assert first and first[0]["rx"] < 5.0, r["divergence"]
+    assert rep["alarms"] >= 1 and "divergence alarm 1:" in r["twin_stderr"]
+    # The small left wheel turns the robot left of the twin: heading error (measured - twin) positive.
+    assert sum(d["y"] for d in r["divergence"]) > 0
+
+
+def test_the_clean_log_raises_none(logs):
+    r = shadow(logs["clean"], "--json")
+    rep = json.loads(r["twin_stdout"].strip().splitlines()[-1])
+    assert rep["windows"] >= SECONDS - 2 and rep["commands"] > 100 * SECONDS and rep["poses"] > 100 * SECONDS
+    assert rep["alarms"] == 0 and alarms(r) == [], r["divergence"]
+    assert "divergence alarm" not in r["twin_stderr"]
+
+
+def test_the_rrd_of_a_sigkilled_shadow_is_readable(logs):
+    gt = pytest.importorskip("garcia_twin")
+    rrd = logs["dir"] / "killed.rrd"
+    r = shadow(logs["small"], "--rrd", str(rrd), kill=True)
+    assert r["twin_rc"] == -9
+    rec = gt.inspect_recording(rrd)
+    assert not rec["has_footer"]  # killed: no footer, but everything flushed before the kill decodes
+    # 100 Hz rows of the twin over most of the replay (flushed every 250 ms), and the alarms in its log.
+    assert rec["rows"]["plots/control/v"] > 100 * (SECONDS - 2), rec["rows"]
+    assert "world/measured" in rec["entities"] and rec["rows"].get("log", 0) >= 1

@@ -1,0 +1,153 @@
+//! The shadow's ROS 2 node (`ros2 shadow`): it subscribes to a robot's
+//! commands (`geometry_msgs/Twist`) and measured pose
+//! (`geometry_msgs/PoseStamped`), and publishes the twin beside it,
+//! `twin/odom` (`nav_msgs/Odometry`), and `twin/divergence`
+//! (`geometry_msgs/Vector3Stamped`: x the position error \[m\], y the heading
+//! error \[rad\], z the horizon \[s\], stamped with the measured pose's stamp
+//! at the horizon). Polled like [`super::node::Bridge`]: no spinner thread.
+
+use anyhow::{Context as _, anyhow};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Node, NodeName, NodeOptions, Publisher, Subscription,
+};
+use serde::{Deserialize, Serialize};
+
+use super::msg::{Header, Odometry, PoseStamped, Twist, Vector3};
+use super::node::{profile, publisher, send, topic_name};
+use super::qos::{self, TopicQos};
+
+/// The shadow node's name on the graph.
+pub const SHADOW_NODE_NAME: &str = "garcia_twin_shadow";
+
+/// The measured pose's QoS: best effort, keep last 10. A best-effort reader
+/// matches both a reliable publisher and a best-effort one (motion-capture
+/// drivers publish sensor data best effort).
+pub const POSE_QOS: TopicQos = TopicQos {
+    reliable: false,
+    transient_local: false,
+    depth: 10,
+};
+
+/// `geometry_msgs/Vector3Stamped`: what `twin/divergence` carries.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Vector3Stamped {
+    pub header: Header,
+    pub vector: Vector3,
+}
+
+/// Where the shadow listens and publishes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShadowBridgeConfig {
+    /// DDS domain id (`ROS_DOMAIN_ID`).
+    pub domain: u16,
+    /// Absolute namespace, "" for none (`/robot1`).
+    pub namespace: String,
+    /// The robot's command topic (relative to the namespace unless it starts with `/`).
+    pub cmd_topic: String,
+    /// The robot's measured pose topic (the same rule).
+    pub pose_topic: String,
+}
+
+/// The node, its two subscriptions and two publishers.
+pub struct ShadowBridge {
+    // Dropped last: the node's entities belong to its participant.
+    _context: Context,
+    _node: Node,
+    cmd: Subscription<Twist>,
+    pose: Subscription<PoseStamped>,
+    odom: Publisher<Odometry>,
+    divergence: Publisher<Vector3Stamped>,
+}
+
+/// The messages that arrived on `sub`, at most `max`; an undecodable one is
+/// an `Err` naming `what`.
+fn take_all<M: 'static + serde::de::DeserializeOwned>(
+    sub: &Subscription<M>,
+    max: usize,
+    what: &str,
+) -> Vec<Result<M, String>> {
+    let mut out = Vec::new();
+    while out.len() < max {
+        match sub.take() {
+            Ok(Some((m, _))) => out.push(Ok(m)),
+            Ok(None) => break,
+            Err(e) => out.push(Err(format!("an undecodable {what} message: {e}"))),
+        }
+    }
+    out
+}
+
+impl ShadowBridge {
+    /// Join domain `cfg.domain` and create the node and its topics.
+    pub fn new(cfg: &ShadowBridgeConfig) -> anyhow::Result<Self> {
+        let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain))
+            .map_err(|e| anyhow!("cannot join DDS domain {}: {e}", cfg.domain))?;
+        let ns = if cfg.namespace.is_empty() {
+            "/"
+        } else {
+            &cfg.namespace
+        };
+        let name = NodeName::new(ns, SHADOW_NODE_NAME)
+            .map_err(|e| anyhow!("`{ns}` is not a ROS 2 namespace: {e}"))?;
+        let options = NodeOptions::new()
+            .enable_rosout(false)
+            .start_parameter_services(false);
+        let mut node = context
+            .new_node(name, options)
+            .map_err(|e| anyhow!("cannot create the ROS 2 node: {e}"))?;
+        let ns = cfg.namespace.as_str();
+        let topic = |t: &str, pkg: &str, ty: &str, q: TopicQos| {
+            let name = topic_name(ns, t)?;
+            let topic = node
+                .create_topic(&name, MessageTypeName::new(pkg, ty), &profile(q))
+                .map_err(|e| anyhow!("cannot create the topic {name}: {e}"))?;
+            anyhow::Ok(topic)
+        };
+        let t_cmd = topic(&cfg.cmd_topic, "geometry_msgs", "Twist", qos::DEFAULT)?;
+        let t_pose = topic(&cfg.pose_topic, "geometry_msgs", "PoseStamped", POSE_QOS)?;
+        let t_odom = topic("twin/odom", "nav_msgs", "Odometry", qos::DEFAULT)?;
+        let t_div = topic(
+            "twin/divergence",
+            "geometry_msgs",
+            "Vector3Stamped",
+            qos::DEFAULT,
+        )?;
+        let err = |what: &str| format!("cannot create the {what} endpoint");
+        let cmd = node
+            .create_subscription(&t_cmd, None)
+            .with_context(|| err(&cfg.cmd_topic))?;
+        let pose = node
+            .create_subscription(&t_pose, None)
+            .with_context(|| err(&cfg.pose_topic))?;
+        let odom = publisher(&mut node, &t_odom).with_context(|| err("twin/odom"))?;
+        let divergence = publisher(&mut node, &t_div).with_context(|| err("twin/divergence"))?;
+        Ok(Self {
+            _context: context,
+            _node: node,
+            cmd,
+            pose,
+            odom,
+            divergence,
+        })
+    }
+
+    /// The commands that arrived since the last call, at most `max`.
+    pub fn take_commands(&self, max: usize) -> Vec<Result<Twist, String>> {
+        take_all(&self.cmd, max, "command")
+    }
+
+    /// The measured poses that arrived since the last call, at most `max`.
+    pub fn take_poses(&self, max: usize) -> Vec<Result<PoseStamped, String>> {
+        take_all(&self.pose, max, "pose")
+    }
+
+    /// Publish the twin's odometry.
+    pub fn publish_odom(&self, o: Odometry) -> anyhow::Result<()> {
+        send(&self.odom, o, "twin/odom")
+    }
+
+    /// Publish one window's divergence.
+    pub fn publish_divergence(&self, d: Vector3Stamped) -> anyhow::Result<()> {
+        send(&self.divergence, d, "twin/divergence")
+    }
+}
