@@ -12,6 +12,8 @@ pub mod node;
 pub mod qos;
 pub mod robot;
 pub mod topics;
+#[cfg(feature = "ros2")]
+pub mod shadow_node;
 
 use crate::model::geometry::Pose as PlanarPose;
 use crate::sim::live::LiveState;
