@@ -276,7 +276,7 @@ fn flags_in(text: &str) -> std::collections::BTreeSet<String> {
 }
 
 /// Every subcommand, as the synopsis and the README's tour name them.
-const COMMANDS: [&str; 14] = [
+const COMMANDS: [&str; 15] = [
     "run",
     "replay",
     "calibrate",
@@ -289,13 +289,14 @@ const COMMANDS: [&str; 14] = [
     "sweep plot",
     "import mrclam",
     "ros2 sim",
+    "ros2 control",
     "fidelity mrclam",
     "coordination",
 ];
 
 /// The subcommand a line `garcia-twin CMD [SUB] …` runs (`sweep merge`,
-/// `sweep plot`, `bench sweep`, `import mrclam`, `fidelity mrclam` and
-/// `ros2 sim` are two words).
+/// `sweep plot`, `bench sweep`, `import mrclam`, `fidelity mrclam`,
+/// `ros2 sim` and `ros2 control` are two words).
 fn command_of(rest: &str) -> String {
     let mut words = rest.split_whitespace();
     let cmd = words.next().unwrap().to_string();
@@ -303,7 +304,7 @@ fn command_of(rest: &str) -> String {
         ("sweep", Some(sub @ ("merge" | "plot")))
         | ("bench", Some(sub @ "sweep"))
         | ("import" | "fidelity", Some(sub @ "mrclam"))
-        | ("ros2", Some(sub @ "sim")) => {
+        | ("ros2", Some(sub @ ("sim" | "control"))) => {
             format!("{cmd} {sub}")
         }
         _ => cmd,

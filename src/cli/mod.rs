@@ -36,7 +36,7 @@ pub use fidelity::{FidelityArgs, FidelityFormat, FidelityMrclamArgs};
 pub use import::{ImportArgs, ImportFormat, MrclamArgs};
 pub use replay::{LogArgs, ReplayArgs};
 #[cfg(feature = "ros2")]
-pub use ros2::{Ros2Args, Ros2Command, Ros2SimArgs};
+pub use ros2::{Ros2Args, Ros2Command, Ros2ControlArgs, Ros2SimArgs};
 pub use run::RunArgs;
 pub use sweep::SweepArgs;
 pub use validate::ValidateArgs;

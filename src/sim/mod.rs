@@ -18,6 +18,7 @@ pub mod document;
 pub mod experiment;
 pub mod gym_task;
 pub mod live;
+pub mod live_control;
 pub mod metrics;
 pub mod open_loop;
 pub mod plant;

@@ -14,6 +14,8 @@ pub mod coordination;
 pub mod fidelity;
 pub mod replay;
 #[cfg(feature = "ros2")]
+pub mod ros2_control;
+#[cfg(feature = "ros2")]
 pub mod ros2_sim;
 pub mod sweep;
 pub mod validate;

@@ -5,6 +5,8 @@
 //! publishers and its `cmd_vel` subscription. docs/ros2.md has the topic and
 //! frame table.
 
+#[cfg(feature = "ros2")]
+pub mod control_node;
 pub mod msg;
 #[cfg(feature = "ros2")]
 pub mod node;

@@ -218,6 +218,26 @@ pub struct Clock {
     pub clock: Time,
 }
 
+/// `std_msgs/Float64`: one signal a plotter (PlotJuggler, Foxglove,
+/// `rqt_plot`) draws over time.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Float64 {
+    pub data: f64,
+}
+
+/// `std_msgs/Bool`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Bool {
+    pub data: bool,
+}
+
+/// `nav_msgs/Path`: the poses of a path, in the header's frame.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct NavPath {
+    pub header: Header,
+    pub poses: Vec<PoseStamped>,
+}
+
 /// A diagonal 6×6 covariance (x, y, z, roll, pitch, yaw).
 pub fn diagonal_covariance(d: [f64; 6]) -> Covariance {
     let mut c = [0.0; 36];

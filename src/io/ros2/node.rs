@@ -68,7 +68,7 @@ pub struct Bridge {
 /// The ros2-client profile of a [`TopicQos`]. A reliable writer waits at
 /// most 10 ms for a full send window, so a stalled reader cannot stall the
 /// real-time loop.
-fn profile(q: TopicQos) -> QosProfile {
+pub(super) fn profile(q: TopicQos) -> QosProfile {
     let base = QosProfile::publisher_default();
     QosProfile {
         reliability: if q.reliable {
@@ -90,7 +90,7 @@ fn profile(q: TopicQos) -> QosProfile {
 
 /// A topic of the node under its namespace (`/robot1/cmd_vel`), or
 /// absolute (`/clock`).
-fn topic_name(namespace: &str, topic: &str) -> anyhow::Result<Name> {
+pub(super) fn topic_name(namespace: &str, topic: &str) -> anyhow::Result<Name> {
     let full = if topic.starts_with('/') {
         topic.to_string()
     } else {
@@ -202,7 +202,7 @@ impl Bridge {
     }
 }
 
-fn publisher<M: Serialize>(
+pub(super) fn publisher<M: Serialize>(
     node: &mut Node,
     topic: &ros2_client::dds::rustdds::Topic,
 ) -> anyhow::Result<Publisher<M>> {
@@ -210,7 +210,7 @@ fn publisher<M: Serialize>(
         .map_err(|e| anyhow!("{e}"))
 }
 
-fn send<M: Serialize>(p: &Publisher<M>, m: M, topic: &str) -> anyhow::Result<()> {
+pub(super) fn send<M: Serialize>(p: &Publisher<M>, m: M, topic: &str) -> anyhow::Result<()> {
     p.publish(m)
         .map_err(|e| anyhow!("cannot publish on {topic}: {e}"))
 }
