@@ -57,13 +57,15 @@ pub struct ControlOptions {
 /// What the node did, besides the summary.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct ControlStats {
-    /// Poses taken, and ignored (non-finite, undecodable).
+    /// Poses taken.
     pub poses: u64,
+    /// Poses ignored (non-finite, undecodable).
     pub bad_poses: u64,
-    /// Commands sent by the law, zero commands for want of a pose, and
-    /// commands sent again while `/clock` stood still.
+    /// Commands sent by the law (its updates).
     pub updates: u64,
+    /// Zero commands sent for want of a fresh pose.
     pub stops: u64,
+    /// Commands sent again while `/clock` stood still.
     pub resent: u64,
     /// Outages: stretches without a fresh pose.
     pub outages: u64,
@@ -75,7 +77,9 @@ pub struct ControlStats {
 
 /// The summary of a run (as `run`'s) and what the node did.
 pub struct ControlOutcome {
+    /// The summary and the rows, as `run` makes them.
     pub report: RunReport,
+    /// What the node did.
     pub stats: ControlStats,
 }
 
