@@ -14,6 +14,7 @@ pub mod coordination;
 pub mod fidelity;
 pub mod replay;
 #[cfg(feature = "ros2")]
+pub mod ros2_control;
 pub mod ros2_shadow;
 #[cfg(feature = "ros2")]
 pub mod ros2_sim;

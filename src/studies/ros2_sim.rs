@@ -12,6 +12,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use crate::io::ros2::msg::Time;
 use crate::io::ros2::node::{Bridge, BridgeConfig, Commands};
+use crate::model::clock::Ticker;
 use crate::model::robot::Robot as Asset;
 use crate::sim::PlantKind;
 use crate::sim::live::{CMD_VEL_TIMEOUT_S, LiveTwin};
@@ -38,6 +39,17 @@ pub const FLOOD_RATE_HZ: f64 = 1000.0;
 /// Bad messages warned about one by one per robot; past these they are only counted.
 const WARNINGS_SHOWN: u64 = 10;
 
+/// In lockstep, the longest wall-clock wait for the controller's `cmd_vel`
+/// before a period is stepped without one (the command in force held) \[s\].
+pub const LOCKSTEP_TIMEOUT_S: f64 = 0.5;
+
+/// In lockstep, before the first `cmd_vel`: how often the state and
+/// `/clock` at time 0 are published again for late joiners \[s\].
+const LOCKSTEP_REPUBLISH_S: f64 = 0.1;
+
+/// How often a lockstep wait polls for `cmd_vel` \[s\].
+const LOCKSTEP_POLL_S: f64 = 1e-4;
+
 /// How a `ros2 sim` runs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimOptions {
@@ -45,7 +57,9 @@ pub struct SimOptions {
     pub domain: u16,
     /// `cmd_vel` as TwistStamped (true), Twist (false), or detected (None).
     pub stamped: Option<bool>,
-    /// Control and publishing rate \[Hz\] (a whole number of physics steps per period).
+    /// Control and publishing rate \[Hz\] ([`RATE_HZ`] by default), on
+    /// `run`'s scheduler: each period ends at the first physics step at or
+    /// after its nominal instant.
     pub rate_hz: f64,
     /// The one interface DDS uses (None: all).
     pub interface: Option<std::net::IpAddr>,
@@ -54,6 +68,10 @@ pub struct SimOptions {
     pub sim_time: bool,
     /// Stop after this much simulated time \[s\] (None: until stopped).
     pub duration: Option<f64>,
+    /// With simulated time: step one period per `cmd_vel` received (waiting
+    /// at most [`LOCKSTEP_TIMEOUT_S`] of wall time), so that a controller
+    /// on `/clock` at the same rate closes the loop as `run` does.
+    pub lockstep: bool,
 }
 
 /// One robot of a run: its scenario and absolute namespace ("" for none).
@@ -96,6 +114,8 @@ pub struct SimReport {
     pub periods: u64,
     /// Periods that ended behind the wall clock (real time only).
     pub late_periods: u64,
+    /// Lockstep periods stepped without a fresh `cmd_vel` (the wait timed out).
+    pub lockstep_timeouts: u64,
     /// Did a signal end the run?
     pub interrupted: bool,
     /// Each robot's commands, in the order given.
@@ -103,7 +123,7 @@ pub struct SimReport {
 }
 
 /// Nanoseconds since the Unix epoch now (ROS time without `use_sim_time`).
-fn wall_stamp() -> Time {
+pub(crate) fn wall_stamp() -> Time {
     let ns = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos());
@@ -177,12 +197,22 @@ impl Live {
         out
     }
 
-    /// Step one period and publish what it produced, stamped `stamp(t)`.
-    fn period(&mut self, n: u64, stamp: &dyn Fn(f64) -> Time) -> anyhow::Result<()> {
+    /// Step `n` physics steps and publish what they produced, stamped
+    /// `stamp(t)`: `/clock` first (a node's tf buffer then never sees a
+    /// stamp ahead of its clock), or, in lockstep, last (a controller woken
+    /// by the clock has the pose of that instant in hand).
+    fn period(
+        &mut self,
+        n: u64,
+        stamp: &dyn Fn(f64) -> Time,
+        lockstep: bool,
+    ) -> anyhow::Result<()> {
         let measured = self.step(n);
         let s = self.twin.state();
         let now = stamp(s.t);
-        self.bridge.publish_clock(now)?;
+        if !lockstep {
+            self.bridge.publish_clock(now)?;
+        }
         self.bridge.publish_state(&self.asset, &s, now)?;
         for (taken, pose) in measured {
             // The stamp of the instant taken, on the same clock as `now`.
@@ -190,6 +220,9 @@ impl Live {
             let at = Time::from_nanos(nanos(now) - lag);
             self.bridge.publish_mocap(pose, at)?;
             self.rep.mocap += 1;
+        }
+        if lockstep {
+            self.bridge.publish_clock(now)?;
         }
         Ok(())
     }
@@ -204,32 +237,34 @@ pub fn run(
     stop: &AtomicBool,
     warn: &mut dyn FnMut(&str),
 ) -> anyhow::Result<SimReport> {
-    let per_period = control_period(robots, opts.rate_hz)?;
+    let clock = shared_clock(robots)?;
+    let ticker = Ticker::new(clock, opts.rate_hz).map_err(|e| anyhow::anyhow!("`--rate`: {e}"))?;
     let mut live = Vec::with_capacity(robots.len());
     for (i, spec) in robots.iter().enumerate() {
         live.push(Live::new(spec, opts, opts.sim_time && i == 0)?);
     }
-    let dt = robots[0].scenario.clock().dt();
-    let period = per_period as f64 * dt;
-    let periods = opts
-        .duration
-        .map_or(u64::MAX, |d| (d / period).ceil().max(0.0) as u64);
+    let last_step = opts.duration.map_or(u64::MAX, |d| clock.steps_in(d));
     let several = robots.len() > 1;
     let mut rep = SimReport::default();
     let wall0 = Instant::now();
-    let stamp = |t: f64| {
-        if opts.sim_time {
-            Time::from_seconds(t)
-        } else {
-            wall_stamp()
-        }
+    let stamp = |t: f64| match opts.sim_time {
+        true => Time::from_seconds(t),
+        false => wall_stamp(),
     };
-    // Bounded by `periods` (with a duration) and by the stop flag.
-    for _ in 0..periods {
+    if opts.lockstep {
+        for r in live.iter_mut() {
+            r.period(0, &stamp, true)?;
+        }
+    }
+    let mut k = 0;
+    // Bounded by the duration's steps and by the stop flag.
+    while k < last_step {
         if stop.load(Ordering::Relaxed) {
             rep.interrupted = true;
             break;
         }
+        let next = ticker.next_after(k).min(last_step);
+        let period = (next - k) as f64 * clock.dt();
         for r in live.iter_mut() {
             let now = stamp(r.twin.t());
             let ns = r.rep.namespace.clone();
@@ -237,12 +272,16 @@ pub fn run(
                 true => warn(&format!("{ns}: {m}")),
                 false => warn(m),
             };
-            take_commands(r, now, period, &mut w);
-            r.period(per_period, &stamp)?;
+            match opts.lockstep {
+                true => rep.lockstep_timeouts += lockstep_wait(r, now, period, stop, &mut w)?,
+                false => drop(take_commands(r, now, period, &mut w)),
+            }
+            r.period(next - k, &stamp, opts.lockstep)?;
         }
+        k = next;
         rep.periods += 1;
         if !opts.sim_time {
-            let due = wall0 + Duration::from_secs_f64(rep.periods as f64 * period);
+            let due = wall0 + Duration::from_secs_f64(k as f64 * clock.dt());
             match due.checked_duration_since(Instant::now()) {
                 Some(wait) => std::thread::sleep(wait),
                 None => rep.late_periods += 1,
@@ -260,24 +299,12 @@ pub fn run(
     Ok(rep)
 }
 
-/// The physics steps of one control period, the same for every robot (they
-/// share one clock and one `/clock`).
-fn control_period(robots: &[RobotSpec], rate_hz: f64) -> anyhow::Result<u64> {
+/// The physics clock every robot shares (one `/clock`, one stepping loop).
+fn shared_clock(robots: &[RobotSpec]) -> anyhow::Result<crate::model::clock::Clock> {
     let first = robots
         .first()
         .ok_or_else(|| anyhow::anyhow!("ros2 sim needs at least one scenario"))?;
     let c0 = first.scenario.clock();
-    let steps = 1.0 / (rate_hz * c0.dt());
-    let n = steps.round();
-    if !(n >= 1.0 && (steps - n).abs() < 1e-6) {
-        anyhow::bail!(
-            "`--rate`: {rate_hz} Hz is not a whole number of physics steps per period \
-             (physics_dt = {} s in {}): give a rate of 1/(k dt) Hz for a whole number k >= 1",
-            c0.dt(),
-            first.scenario.source.display()
-        );
-    }
-    let n = n as u64;
     for r in &robots[1..] {
         let c = r.scenario.clock();
         if (c.dt() - c0.dt()).abs() > 1e-15 {
@@ -291,7 +318,7 @@ fn control_period(robots: &[RobotSpec], rate_hz: f64) -> anyhow::Result<u64> {
             );
         }
     }
-    Ok(n)
+    Ok(c0)
 }
 
 /// Why a TwistStamped's stamp makes it unusable at `now`, if it does: from
@@ -320,8 +347,8 @@ pub fn stamp_problem(stamp: Time, now: Time) -> Option<String> {
 }
 
 /// Apply the `cmd_vel` messages that arrived, in order (the last one wins),
-/// counting and warning about the bad ones and about a flood.
-fn take_commands(r: &mut Live, now: Time, period: f64, warn: &mut dyn FnMut(&str)) {
+/// counting and warning about the bad ones and about a flood; how many arrived.
+fn take_commands(r: &mut Live, now: Time, period: f64, warn: &mut dyn FnMut(&str)) -> usize {
     let t = r.twin.t();
     let (cmds, graph) = match r.bridge.take_commands(MAX_COMMANDS_PER_PERIOD) {
         Ok(mut c) => {
@@ -348,6 +375,7 @@ fn take_commands(r: &mut Live, now: Time, period: f64, warn: &mut dyn FnMut(&str
         }
     }
     r.flooding = flooded;
+    let arrived = cmds.messages.len();
     for m in cmds.messages {
         let taken = m.and_then(|m| {
             if let Some(p) = m.stamp.and_then(|s| stamp_problem(s, now)) {
@@ -370,6 +398,39 @@ fn take_commands(r: &mut Live, now: Time, period: f64, warn: &mut dyn FnMut(&str
             }
         }
     }
+    arrived
+}
+
+/// Lockstep: wait for the controller's `cmd_vel` (any message, good or bad)
+/// and apply it. Before the first one the state at its instant is published
+/// again every [`LOCKSTEP_REPUBLISH_S`] and the wait ends only with one (or
+/// the stop flag); after it, a wait ends at [`LOCKSTEP_TIMEOUT_S`]. Returns
+/// 1 for a wait that timed out, else 0.
+fn lockstep_wait(
+    r: &mut Live,
+    now: Time,
+    period: f64,
+    stop: &AtomicBool,
+    warn: &mut dyn FnMut(&str),
+) -> anyhow::Result<u64> {
+    let waiting_first = r.rep.commands + r.rep.bad_commands == 0;
+    let mut since = Instant::now();
+    let poll = Duration::from_secs_f64(LOCKSTEP_POLL_S);
+    // Bounded by the timeout (after the first command) and by the stop flag.
+    while !stop.load(Ordering::Relaxed) {
+        if take_commands(r, now, period, warn) > 0 {
+            return Ok(0);
+        }
+        let waited = since.elapsed().as_secs_f64();
+        if waiting_first && waited >= LOCKSTEP_REPUBLISH_S {
+            r.period(0, &|_| now, true)?;
+            since = Instant::now();
+        } else if !waiting_first && waited >= LOCKSTEP_TIMEOUT_S {
+            return Ok(1);
+        }
+        std::thread::sleep(poll);
+    }
+    Ok(0)
 }
 
 #[cfg(test)]

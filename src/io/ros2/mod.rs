@@ -6,14 +6,16 @@
 //! (URDF, joints, fixed transforms, pose sensor) and [`topics`] every topic
 //! and frame once, from which docs/ros2.md's tables are generated.
 
+#[cfg(feature = "ros2")]
+pub mod control_node;
 pub mod msg;
 #[cfg(feature = "ros2")]
 pub mod node;
 pub mod qos;
 pub mod robot;
-pub mod topics;
 #[cfg(feature = "ros2")]
 pub mod shadow_node;
+pub mod topics;
 
 use crate::model::geometry::Pose as PlanarPose;
 use crate::sim::live::LiveState;
