@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Compare two garcia-twin binaries on every shipped scenario, both models:
+# Compare two garcia-twin binaries on every shipped one-robot scenario (a
+# fleet file, with [[robots]], is skipped), both models:
 # `run --json --no-record` (minus real_time_factor) and the `--csv` trace.
 # Usage: scripts/compare_binaries.sh OLD NEW [SCENARIO_DIR]
 # (e.g. a copy of the binary before a change, and target/release/garcia-twin).
@@ -28,6 +29,6 @@ while IFS= read -r sc; do
     fi
     rm -f "$tmp"/*.csv
   done
-done < <(find "$dir" -name '*.toml' | sort)
+done < <(find "$dir" -name '*.toml' | sort | while IFS= read -r f; do grep -q '^\[\[robots\]\]' "$f" || echo "$f"; done)
 echo "identical: $same, different: $differ"
 [ "$differ" -eq 0 ]

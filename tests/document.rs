@@ -17,7 +17,12 @@ fn shipped_scenarios() -> Vec<PathBuf> {
             let p = e.unwrap().path();
             if p.is_dir() {
                 walk(&p, out);
-            } else if p.extension().is_some_and(|x| x == "toml") {
+            } else if p.extension().is_some_and(|x| x == "toml")
+                && !std::fs::read_to_string(&p)
+                    .unwrap()
+                    .contains("\n[[robots]]")
+            {
+                // A fleet file compiles as a fleet (tests/fleet.rs), not as one robot.
                 out.push(p);
             }
         }

@@ -9,6 +9,7 @@ mod common;
 mod compare;
 mod coordination;
 mod fidelity;
+mod fleet;
 mod import;
 mod replay;
 #[cfg(feature = "ros2")]

@@ -147,6 +147,11 @@ fn write_files(a: &RunArgs, sc: &Scenario, report: &RunReport) -> anyhow::Result
 }
 
 pub(super) fn cmd_run(a: &RunArgs) -> anyhow::Result<ExitCode> {
+    if let Some(p) = &a.scenario
+        && crate::sim::fleet::spec::file_is_fleet(p)
+    {
+        return super::fleet::cmd_run_fleet(a, p);
+    }
     let settle_tol = a.settle.checked()?;
     let sc = load_scenario(a.scenario.as_deref(), a.control_rate.as_deref(), a.duration)?;
     check_continuous(a, &sc)?;

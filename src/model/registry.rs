@@ -1041,6 +1041,65 @@ pub static PARAMS: &[Param] = &[
         closed(MAX_GAP),
         "the longest gap allowed in a log's series",
     ),
+    // --- a fleet's coordination (`[coordination]`, `[[robots]]`) ---
+    p(
+        "coordination.k_c",
+        Scen,
+        "1/s",
+        closed(0.0),
+        closed(1e3),
+        "gain k_c of the synchronisation term u_c = −k_c Σ a_ij (θ_i − θ_j) on the normalised path parameter (0: no coordination)",
+    )
+    .warn_outside(0.0, 10.0, "a stiff coupling for a robot's path speed"),
+    p(
+        "coordination.links.rate",
+        Scen,
+        "Hz",
+        open(0.0),
+        closed(1e6),
+        "messages per second each robot sends each neighbour",
+    ),
+    p(
+        "coordination.links.delay",
+        Scen,
+        "s",
+        closed(0.0),
+        closed(DAY),
+        "delay τ from a message's sending to its delivery",
+    )
+    .warn_outside(0.0, 10.0, "a long delay for a radio link"),
+    p(
+        "coordination.links.drop_probability",
+        Scen,
+        "",
+        closed(0.0),
+        closed(1.0),
+        "probability that a message is lost, each independently (seeded by coordination.links.seed)",
+    ),
+    p(
+        "coordination.links.outages",
+        Scen,
+        "s",
+        closed(0.0),
+        closed(DAY),
+        "windows [start, end) during which every link delivers nothing",
+    ),
+    p(
+        "robots.slot.offset",
+        Scen,
+        "m",
+        closed(-POS),
+        closed(POS),
+        "a formation slot's lateral offset from the shared path, positive to its left",
+    ),
+    p(
+        "robots.slot.shift",
+        Scen,
+        "m",
+        closed(-POS),
+        closed(POS),
+        "a formation slot's shift along the shared path, positive ahead",
+    ),
     p(
         "log.command_wheel_radius",
         Scen,
@@ -1076,6 +1135,11 @@ pub const OTHER_SCENARIO_KEYS: &[&str] = &[
     "log.command_topic",
     "log.receive_time",
     "log.start",
+    "coordination.graph",
+    "coordination.placement",
+    "coordination.links.seed",
+    "robots.name",
+    "robots.asset",
 ];
 
 /// Every key a scenario file may hold (schedule columns and array-element

@@ -16,6 +16,7 @@ pub mod controller;
 pub mod coordination;
 pub mod document;
 pub mod experiment;
+pub mod fleet;
 pub mod gym_task;
 pub mod live;
 pub mod metrics;

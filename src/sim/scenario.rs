@@ -497,8 +497,15 @@ impl Scenario {
     /// of reading that file.
     pub(crate) fn compile(src: Source<'_>, asset: Option<Source<'_>>) -> Result<Self, ConfigError> {
         let path = src.path;
-        let mut f: File = from_table(path, src.table, src.text)?;
         let c = Checker::new(path);
+        // A fleet (`sim::fleet`) compiles each robot through here, without `robots`.
+        if src.table.contains_key("robots") {
+            return Err(c.err(
+                "robots",
+                "a fleet scenario ([[robots]]): `garcia-twin run` runs it; this command takes one robot",
+            ));
+        }
+        let mut f: File = from_table(path, src.table, src.text)?;
         // Every number against the registry's hard range first: a value no
         // robot has is named by its own key before anything is derived from it.
         c.params_in("", src.table)?;

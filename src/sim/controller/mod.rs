@@ -616,8 +616,8 @@ pub trait Controller {
 }
 
 /// A built-in law as it runs on a robot: law, state, speed profile and the
-/// geometry it assumes for eq. 39.
-#[derive(Debug)]
+/// geometry it assumes for eq. 39. `Clone` is a snapshot of its state.
+#[derive(Debug, Clone)]
 pub struct LawRunner<'p> {
     /// The path.
     pub path: &'p dyn Path,
@@ -631,6 +631,10 @@ pub struct LawRunner<'p> {
     pub wheel_radius: f64,
     /// The B the controller believes the robot has (eq. 39).
     pub wheel_separation: f64,
+    /// A correction of the maneuvering law's path-parameter speed (a
+    /// fleet's coordination term); [`maneuvering::SpeedCorrection::NONE`]
+    /// for a robot alone, which then runs the one-robot law bit for bit.
+    pub correction: maneuvering::SpeedCorrection,
     /// The last update's output, whose derivatives the holds integrate.
     held: Option<LawOutput>,
 }
@@ -652,14 +656,33 @@ impl<'p> LawRunner<'p> {
             state,
             wheel_radius,
             wheel_separation,
+            correction: maneuvering::SpeedCorrection::NONE,
             held: None,
         }
     }
 
-    /// Evaluate the law at time `t` on the (measured) pose.
+    /// Evaluate the law at time `t` on the (measured) pose, with the
+    /// correction when there is one (the maneuvering law only).
     pub fn evaluate(&self, t: f64, pose: Pose) -> LawOutput {
         let (v_d, v_d_dot) = self.profile.at(t);
-        self.law.evaluate(self.path, self.state, pose, v_d, v_d_dot)
+        match &self.law.config {
+            LawConfig::Maneuvering(g) if self.correction != maneuvering::SpeedCorrection::NONE => {
+                maneuvering::evaluate_corrected(
+                    self.path,
+                    g,
+                    self.state,
+                    pose,
+                    [v_d, v_d_dot],
+                    self.correction,
+                )
+            }
+            _ => self.law.evaluate(self.path, self.state, pose, v_d, v_d_dot),
+        }
+    }
+
+    /// The last update's output (`None` before the first).
+    pub fn held(&self) -> Option<&LawOutput> {
+        self.held.as_ref()
     }
 
     /// Take the update's θ (the closest-point laws move it to the point found).

@@ -1,0 +1,108 @@
+//! `garcia-twin run` on a fleet scenario (a file with `[[robots]]`): every
+//! robot's summary and the fleet's coordination metrics.
+
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+
+use super::output::{errln, outln};
+use super::run::RunArgs;
+use super::{CLI_FILE, flags};
+use crate::sim::fleet::metrics::{FleetSummary, summarize};
+use crate::sim::fleet::{Fleet, run::run_fleet};
+use crate::sim::{RunOptions, SimError, Trace};
+
+/// Run the fleet file `path` as `a` asks.
+pub(super) fn cmd_run_fleet(a: &RunArgs, path: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let tol = a.settle.checked()?;
+    for (flag, given) in [
+        ("--csv", a.csv.is_some()),
+        ("--log", a.log.is_some()),
+        ("--control-rate", a.control_rate.is_some()),
+        ("--connect", a.connect.is_some()),
+    ] {
+        if given {
+            bail!("{CLI_FILE}: `{flag}`: not available for a fleet scenario yet (one robot only)");
+        }
+    }
+    let mut fleet = Fleet::load(path)?;
+    if let Some(d) = a.duration {
+        let d = flags().param_as("--duration", "duration", d)?;
+        for r in &mut fleet.robots {
+            r.scenario.duration = d;
+        }
+    }
+    if !a.no_record {
+        errln!("note: a fleet run writes no Rerun recording yet");
+    }
+    let stop = crate::interrupt::install();
+    let opts = RunOptions {
+        stop: Some(stop),
+        fault_at: None,
+        seed: a.seed,
+    };
+    let mut traces = vec![Trace::default(); fleet.len()];
+    let res = run_fleet(&fleet, a.plant, opts, &mut traces);
+    let end = match res {
+        Ok(end) => end,
+        Err(SimError::Interrupted { t }) => {
+            errln!("interrupted at t = {t:.3} s");
+            return Ok(ExitCode::from(crate::interrupt::EXIT_INTERRUPTED));
+        }
+        Err(e) => {
+            return Err(anyhow::Error::new(e).context(format!("scenario {}", path.display())));
+        }
+    };
+    let s = summarize(&fleet, a.plant.name(), &traces, &end, tol);
+    if a.json {
+        let mut v = serde_json::to_value(&s).context("a summary is numbers and text")?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("scenario".into(), fleet.name.clone().into());
+            o.insert("model".into(), a.plant.name().into());
+        }
+        outln!("{}", serde_json::to_string(&v)?);
+    } else {
+        print_human(&fleet, &s);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The fleet's summary in words.
+fn print_human(fleet: &Fleet, s: &FleetSummary) {
+    let opt = |v: Option<f64>, unit: &str| v.map_or("never".into(), |x| format!("{x:.4} {unit}"));
+    outln!(
+        "fleet {} ({}), {} robots, k_c = {} 1/s, {} (λ_max {:.3}, both-delayed margin {})",
+        fleet.name,
+        fleet.source.display(),
+        fleet.len(),
+        s.k_c,
+        s.placement,
+        s.lambda_max,
+        opt(s.delay_margin_s, "s")
+    );
+    for r in &s.robots {
+        outln!(
+            "  {}: settled {}, rms cross-track {}, final |Y_r − P| {:.4} m",
+            r.name,
+            opt(r.summary.settling_time_s, "s"),
+            opt(r.summary.rms_cross_track_m, "m"),
+            r.summary.final_reference_error_m
+        );
+    }
+    outln!(
+        "  coordination error max_ij |η_i − η_j|: {:.4} at start, {:.4} at the end, max {} after the fleet settled ({})",
+        s.coordination_error_initial,
+        s.coordination_error_final,
+        s.coordination_error_max_after_settling
+            .map_or("-".into(), |x| format!("{x:.4}")),
+        opt(s.fleet_settling_time_s, "s")
+    );
+    outln!(
+        "  least distance between robots {}, footprints overlapping at {} updates; messages {} sent, {} dropped, {} lost in outages",
+        opt(s.min_inter_robot_distance_m, "m"),
+        s.footprint_overlap_updates,
+        s.messages_sent,
+        s.messages_dropped,
+        s.messages_lost_in_outage
+    );
+}
