@@ -477,6 +477,8 @@ fn every_scenario_key_under_hostile_values_is_refused_by_name_or_runs_finite() {
     let missing: Vec<_> = PARAMS
         .iter()
         .filter(|p| p.home == registry::Home::Scenario)
+        // A fleet's keys live only in a fleet file (tests/fleet.rs refuses their bad values).
+        .filter(|p| !p.key.starts_with("coordination.") && !p.key.starts_with("robots."))
         .map(|p| {
             // Schedule columns are keys of their list's elements.
             match p.key {
