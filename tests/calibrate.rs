@@ -393,6 +393,29 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
     assert_eq!(ma.latency.to_bits(), mb.latency.to_bits());
     assert_eq!(a.parameters, b.parameters);
     assert_eq!(a.after, b.after);
+    // The fast path too (forward then central differences, the cache), on
+    // 1 and 2 threads.
+    let opts = Options {
+        exhaustive: false,
+        ..opts
+    };
+    let fit = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts.clone())
+                    .unwrap()
+            })
+    };
+    let (c, mc) = fit(1);
+    let (d, md) = fit(2);
+    assert!(c.search.starts_with("fast"), "{}", c.search);
+    assert_eq!(mc.robot, md.robot);
+    assert_eq!(mc.latency.to_bits(), md.latency.to_bits());
+    assert_eq!(c.parameters, d.parameters);
+    assert_eq!((c.after, c.evaluations), (d.after, d.evaluations));
 }
 
 /// SIGTERM (a batch scheduler's stop) mid-fit: the fit stops at its next
@@ -777,26 +800,29 @@ fn the_twins_own_log_is_fitted_back_to_the_parameters_that_made_it() {
     let asset = root().join("assets/garcia.toml");
     let start = ReplaySpec::from_scenario(&replay::default_scenario(&asset).unwrap());
     let keys = parse_keys(&["wheel_separation,motor.resistance".into()]).unwrap();
-    let (cal, _) = calibrate::calibrate(
-        std::slice::from_ref(&log),
-        &start,
-        &keys,
-        Options::default(),
-    )
-    .unwrap();
-    let report = cal.human();
-    for p in &cal.parameters {
-        assert!(p.identifiable, "{report}");
-        assert!((p.fitted / p.start - 1.0).abs() < 1e-3, "{report}");
-        let std = p.std.expect("a standard deviation");
-        assert!((p.fitted - p.start).abs() <= 1.96 * std, "{report}");
+    // The exhaustive path (the default) and the fast one alike.
+    for exhaustive in [true, false] {
+        let opts = Options {
+            exhaustive,
+            ..Options::default()
+        };
+        let (cal, _) =
+            calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts).unwrap();
+        let report = cal.human();
+        assert_eq!(cal.search.starts_with("fast"), !exhaustive, "{report}");
+        for p in &cal.parameters {
+            assert!(p.identifiable, "{report}");
+            assert!((p.fitted / p.start - 1.0).abs() < 1e-3, "{report}");
+            let std = p.std.expect("a standard deviation");
+            assert!((p.fitted - p.start).abs() <= 1.96 * std, "{report}");
+        }
+        // The restarts' floor, not a model error: before the fit and after it.
+        assert!(cal.before.rms_position_m < 7e-5, "{report}");
+        assert!(
+            cal.after.rms_position_m <= cal.before.rms_position_m * 1.001,
+            "{report}"
+        );
     }
-    // The restarts' floor, not a model error: before the fit and after it.
-    assert!(cal.before.rms_position_m < 7e-5, "{report}");
-    assert!(
-        cal.after.rms_position_m <= cal.before.rms_position_m * 1.001,
-        "{report}"
-    );
 }
 
 /// The fast path (a warm start on a subset of the segments, refined on all,
@@ -834,12 +860,14 @@ fn the_fast_path_ends_within_half_a_std_of_the_exhaustive_path() {
     assert!(fast.search.starts_with("fast"), "{report}");
     for (s, f) in slow.parameters.iter().zip(&fast.parameters) {
         assert!(s.identifiable && f.identifiable, "{report}");
-        // Not the printed digits (0.181356 and 0.181139 m for B): the fast
-        // path stops at a tenth of a noise-only std per step, and the two
-        // end within half of the ± of each other, their ± within 2 %.
+        // Not the printed digits (0.181356 and 0.181139 m for B): the cost
+        // is rough on the scale of a noise-only std, Nelder–Mead ends at a
+        // minimum of it, the refinement at Gauss–Newton's fixed point
+        // (docs/calibration.md). They end within half of the ± of each
+        // other, their ± within 5 % (3 % apart with a 10⁻³ σ stop).
         let (ss, fs) = (s.std.unwrap(), f.std.unwrap());
         assert!((s.fitted - f.fitted).abs() <= 0.5 * ss, "{report}");
-        assert!((ss / fs - 1.0).abs() < 0.02, "{report}");
+        assert!((ss / fs - 1.0).abs() < 0.05, "{report}");
     }
     // The fit moved: B from 0.1778 towards the 0.181 that made the log.
     assert!((fast.parameters[0].fitted - 0.181).abs() < 5e-4, "{report}");

@@ -125,20 +125,22 @@ fn print_physics(sc: &Scenario, repeat: u32) -> anyhow::Result<()> {
 fn print_studies(sc: &Scenario) -> anyhow::Result<()> {
     // Calibration: four parameters on a 60 s log, the fast path against the
     // exhaustive one on the same log (once each: they take seconds).
-    let [(fast, t_fast), (slow, t_slow)] = bench::calibration(sc)?;
+    let [f, e] = bench::calibration(sc)?;
     println!(
-        "  calibrate 4 parameters, 60 s log, {} s segments: fast {:.2} s, exhaustive {:.2} s  (ratio {:.2}; {} and {} evaluations of {} segments, {} threads; replay error {:.2} → {:.2} mm and {:.2} mm)",
+        "  calibrate 4 parameters, 60 s log, {} s segments: fast {:.2} s CPU, {:.2} s wall; exhaustive {:.2} s CPU, {:.2} s wall  (CPU ratio {:.2}; {} and {} evaluations of {} segments, {} threads; replay error {:.2} → {:.2} mm and {:.2} mm)",
         bench::CALIBRATION_HORIZON,
-        t_fast,
-        t_slow,
-        t_slow / t_fast,
-        fast.evaluations,
-        slow.evaluations,
-        fast.segments,
+        f.cpu_s,
+        f.wall_s,
+        e.cpu_s,
+        e.wall_s,
+        e.cpu_s / f.cpu_s,
+        f.cal.evaluations,
+        e.cal.evaluations,
+        f.cal.segments,
         rayon::current_num_threads(),
-        fast.before.rms_position_m * 1e3,
-        fast.after.rms_position_m * 1e3,
-        slow.after.rms_position_m * 1e3
+        f.cal.before.rms_position_m * 1e3,
+        f.cal.after.rms_position_m * 1e3,
+        e.cal.after.rms_position_m * 1e3
     );
 
     // import mrclam on a robot's 15 minutes (the target: ≤ 2 s).

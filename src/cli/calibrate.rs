@@ -51,8 +51,9 @@ pub struct CalibrateArgs {
     pub gauss_newton_iters: u64,
     /// Search the optimum the fast way: the exhaustive search on a subset
     /// of at most 48 segments, then Gauss–Newton on all of them, identical
-    /// replays cached (see docs/calibration.md: within half a standard
-    /// deviation of the default exhaustive search, in a third of its time on an hour of logs).
+    /// replays cached, the considered keys' columns on at most 240 segments
+    /// (see docs/calibration.md: within half a standard deviation of the
+    /// default exhaustive search, in a fraction of its time on an hour of logs).
     #[arg(long)]
     pub fast: bool,
     /// Print the report as one JSON object on stdout.

@@ -218,21 +218,47 @@ pub fn construction(sc: &Scenario, n: u32) -> anyhow::Result<[f64; 4]> {
 /// ([`calibrate::fast::WARM_START_SEGMENTS`]), so that both paths do their work.
 pub const CALIBRATION_HORIZON: f64 = 1.0;
 
+/// This process's CPU time so far, user and system, over all its threads
+/// \[s\] (`getrusage`): on a shared machine the work done, which wall time is not.
+pub fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes only into the zeroed struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    secs(u.ru_utime) + secs(u.ru_stime)
+}
+
+/// A calibration of the bench and what it cost.
+#[derive(Debug, Clone)]
+pub struct TimedCalibration {
+    /// The report.
+    pub cal: Calibration,
+    /// Wall time \[s\].
+    pub wall_s: f64,
+    /// CPU time, user and system, all threads \[s\] ([`cpu_seconds`]).
+    pub cpu_s: f64,
+}
+
 /// Calibrating four parameters on a 60 s log of `sc` on a perturbed twin
 /// ([`calibrate::bench_case`]) in [`CALIBRATION_HORIZON`] segments, once by
-/// the fast path and once by the exhaustive one (the default),
-/// side by side: each calibration and its time \[s\].
-pub fn calibration(sc: &Scenario) -> anyhow::Result<[(Calibration, f64); 2]> {
+/// the fast path and once by the exhaustive one (the default), side by side.
+pub fn calibration(sc: &Scenario) -> anyhow::Result<[TimedCalibration; 2]> {
     let (log, model, params) = calibrate::bench_case(sc)?;
-    let run = |exhaustive: bool| -> anyhow::Result<(Calibration, f64)> {
+    let run = |exhaustive: bool| -> anyhow::Result<TimedCalibration> {
         let opts = calibrate::Options {
             horizon: CALIBRATION_HORIZON,
             exhaustive,
             ..calibrate::Options::default()
         };
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu_seconds());
         let (cal, _) = calibrate::calibrate(std::slice::from_ref(&log), &model, &params, opts)?;
-        Ok((cal, t.elapsed().as_secs_f64()))
+        Ok(TimedCalibration {
+            cal,
+            wall_s: t.elapsed().as_secs_f64(),
+            cpu_s: cpu_seconds() - c,
+        })
     };
     Ok([run(false)?, run(true)?])
 }

@@ -9,20 +9,32 @@
 //!    **warm-start subset** of the segments: every k-th, at most
 //!    [`WARM_START_SEGMENTS`] of them (on a short log, all). Its optimum is
 //!    the full fit's to within the subset's statistical error;
-//! 2. **refines** on every segment by Gauss–Newton with the analysis's own
-//!    central-difference Jacobian ([`super::jacobian`]), shortening a step that
-//!    raises the cost (Levenberg–Marquardt damping), until the step is below
-//!    [`REFINE_TOL`] of every parameter's size or [`SIGNIFICANT`] of its
-//!    noise-only standard deviation;
+//! 2. **refines** on every segment by Gauss–Newton, shortening a step that
+//!    raises the cost (Levenberg–Marquardt damping): with forward differences
+//!    (n replays for n parameters, each over the central difference's own
+//!    + side) while the step is large, then with the analysis's own
+//!    central-difference Jacobian ([`super::jacobian`]: n more replays, the
+//!    + sides from the cache), until its step is below [`REFINE_TOL`] of
+//!    every parameter's size or [`SIGNIFICANT`] of its noise-only standard
+//!    deviation, or no damping lowers the cost;
 //! 3. **caches** every replay of the full problem by the exact model it ran
 //!    ([`Cache`]): the analysis's residuals and Jacobian at the optimum are
 //!    the refinement's last ones, the report's "after" residuals too, so they
-//!    cost nothing.
+//!    cost nothing;
+//! 4. forms the **considered keys' columns** (one replay each) on every k-th
+//!    segment, at most [`CONSIDER_SEGMENTS`], when there are more: their
+//!    share of the ± is the fit's sensitivity −(JᵀJ)⁻¹Jᵀc to each key, a
+//!    ratio of sums over the segments that a fifth of an hour's segments
+//!    estimates (on a shorter log: every segment, as the exhaustive path).
 //!
-//! What it gives up: it stops when no step exceeds a tenth of a parameter's
-//! noise-only standard deviation, and on a noisy log the two paths then end
-//! up to half a standard deviation apart (a test bounds it); not the same
-//! printed digits. So it is opt-in (`calibrate --fast`).
+//! What it gives up: the printed digits. The cost is rough below a fraction
+//! of a noise-only standard deviation (the encoders' ticks, the 1 ms physics
+//! step): on a twin-made 15 s log no damped Gauss–Newton step lowers it at
+//! either path's optimum, 0.26 of a ± apart (B 0.181356 m exhaustive,
+//! 0.18113 m fast, ± 0.87 mm), whatever the stop; a tighter stop
+//! (10⁻³ of a standard deviation) moved the fast path's B by 10 µm, not
+//! towards the other. A test bounds the gap. So it is opt-in
+//! (`calibrate --fast`).
 
 use std::collections::VecDeque;
 use std::sync::Mutex;
@@ -47,6 +59,9 @@ pub const SIGNIFICANT: f64 = 0.1;
 /// The damping of the refinement's tries at each iteration (relative to
 /// JᵀJ's diagonal): Gauss–Newton first, then ever shorter steps.
 const DAMPING: [f64; 4] = [0.0, 0.1, 1.0, 10.0];
+/// Above this many segments the fast path forms the considered keys'
+/// columns on every k-th segment, at most this many.
+pub const CONSIDER_SEGMENTS: usize = 240;
 /// Replays the cache keeps (each is the residuals of every segment: on an
 /// hour of 60 Hz log, 5 MB).
 pub const CACHE_ENTRIES: usize = 24;
@@ -145,6 +160,65 @@ impl Problem<'_> {
             .collect()
     }
 
+    /// The forward-difference Jacobian at `p` (`r` the residuals there):
+    /// each column over the central difference's own + side (its − side where
+    /// the + side is clamped at a bound), so that the central difference
+    /// later finds that replay in the cache; n replays for n parameters.
+    fn forward_jacobian(&self, p: &[f64], r: &[f64]) -> DMatrix<f64> {
+        let m = r.len();
+        let mut jac = DMatrix::<f64>::zeros(m, p.len());
+        for (j, k) in self.params.iter().enumerate() {
+            let h = k.fd_step(p[j]);
+            let (lo, hi) = k.bounds(self.p0[j]);
+            let b = if (p[j] + h).min(hi) > p[j] {
+                (p[j] + h).min(hi)
+            } else {
+                (p[j] - h).max(lo)
+            };
+            let mut q = p.to_vec();
+            q[j] = b;
+            if let Some(rb) = self.residuals(&self.model(&q)).filter(|rb| rb.len() == m)
+                && b != p[j]
+            {
+                for i in 0..m {
+                    jac[(i, j)] = (rb[i] - r[i]) / (b - p[j]);
+                }
+            }
+        }
+        jac
+    }
+
+    /// The Gauss–Newton step at `p` and its Jacobian: forward differences
+    /// (n replays) while `central` is false and that step is not yet small;
+    /// then, and from then on, the analysis's central differences (n more,
+    /// the + sides cached). `None` when the central step is small too: `p`
+    /// is the fixed point, and the analysis's Jacobian there is cached.
+    #[allow(clippy::type_complexity)]
+    fn next_step(
+        &self,
+        p: &[f64],
+        r: &[f64],
+        central: &mut bool,
+    ) -> Option<(DMatrix<f64>, Vec<f64>, Vec<f64>)> {
+        let scale = parameter_scale(self, p);
+        let small = |du: &[f64], sigma: &[f64]| {
+            du.iter()
+                .zip(sigma)
+                .all(|(d, s)| d.abs() <= REFINE_TOL.max(SIGNIFICANT * s))
+        };
+        if !*central {
+            let jac = self.forward_jacobian(p, r);
+            let (du, sigma) = step(&jac, r, &scale, 0.0)?;
+            if !small(&du, &sigma) {
+                return Some((jac, du, scale));
+            }
+            *central = true;
+        }
+        let jac = super::jacobian(self, p, r.len());
+        let (du, sigma) = step(&jac, r, &scale, 0.0)?;
+        (!small(&du, &sigma)).then_some((jac, du, scale))
+    }
+
     /// Gauss–Newton on every segment from the values `p` for at most
     /// `iters` iterations (see the module doc): the values it ends at, the
     /// last whose Jacobian it formed (the analysis's, from the cache).
@@ -154,21 +228,13 @@ impl Problem<'_> {
             return Ok(p);
         };
         let mut cost = Problem::mean_square(&r);
+        let mut central = false;
         for _ in 0..iters {
-            let jac = super::jacobian(self, &p, r.len());
+            let next = self.next_step(&p, &r, &mut central);
             self.check_stop()?;
-            let scale = parameter_scale(self, &p);
-            let Some((du, sigma)) = step(&jac, &r, &scale, 0.0) else {
+            let Some((jac, du, scale)) = next else {
                 break;
             };
-            let small = |du: &[f64]| {
-                du.iter()
-                    .zip(&sigma)
-                    .all(|(d, s)| d.abs() <= REFINE_TOL.max(SIGNIFICANT * s))
-            };
-            if small(&du) {
-                break;
-            }
             // Gauss–Newton first; where its step raises the cost (a direction
             // the logs barely see, whose cost is flat to the physics step),
             // Levenberg–Marquardt damping: the same optimum, a shorter step.
@@ -193,9 +259,12 @@ impl Problem<'_> {
                     break;
                 }
             }
-            if !accepted {
+            // A forward-difference step that no damping makes downhill: the
+            // central difference's, before giving up.
+            if !accepted && central {
                 break;
             }
+            central |= !accepted;
         }
         Ok(p)
     }
@@ -259,6 +328,44 @@ mod tests {
         assert_ne!(r2, r0);
         assert_eq!(r2, fresh.residuals(&moved).unwrap());
         assert_eq!(cached.cache.as_ref().unwrap().hits(), 1);
+    }
+
+    /// The considered keys' rows of a long log are its every k-th segment's,
+    /// the very residuals a replay of those segments alone gives.
+    #[test]
+    fn the_consider_rows_are_the_subsets_own_residuals() {
+        let asset =
+            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/garcia.toml"));
+        let sc = crate::studies::replay::default_scenario(asset).unwrap();
+        let (mut log, model, params) = bench_case(&sc).unwrap();
+        log.poses.retain(|p| p.t < 30.0);
+        let logs = [log];
+        let p0: Vec<f64> = params.iter().map(|k| k.get(&model).unwrap()).collect();
+        let opts = Options {
+            exhaustive: false,
+            horizon: 0.1,
+            ..Options::default()
+        };
+        let pb = Problem::new(&logs, &model, &params, p0, &opts).unwrap();
+        let g = pb.segments.len();
+        assert!(g > CONSIDER_SEGMENTS, "{g} segments");
+        let r0 = pb.residuals(&model).unwrap();
+        let js = DMatrix::from_fn(r0.len(), 2, |i, j| (i * (j + 1)) as f64);
+        let (sub, js_sub, r0_sub) = super::super::consider_rows(&pb, &js, &r0);
+        let sub = sub.expect("a subset");
+        let k = g.div_ceil(CONSIDER_SEGMENTS);
+        assert!(sub.segments.len() <= CONSIDER_SEGMENTS && sub.segments.len() == g.div_ceil(k));
+        assert_eq!(sub.residuals(&model).unwrap(), r0_sub);
+        // The first rows are segment 0's, the next ones segment k's.
+        let len0 = 3 * pb.segments[0].query.len();
+        assert_eq!(js_sub[(len0 - 1, 1)], js[(len0 - 1, 1)]);
+        let start_k: usize = pb.segments[..k].iter().map(|s| 3 * s.query.len()).sum();
+        assert_eq!(js_sub[(len0, 0)], js[(start_k, 0)]);
+        // The exhaustive path forms them on every segment.
+        let ex = Options::default();
+        let p0: Vec<f64> = params.iter().map(|k| k.get(&model).unwrap()).collect();
+        let pe = Problem::new(&logs, &model, &params, p0, &ex).unwrap();
+        assert!(super::super::consider_rows(&pe, &js, &r0).0.is_none());
     }
 
     #[test]

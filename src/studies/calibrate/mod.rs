@@ -1191,8 +1191,13 @@ fn add_considered(
     // model does not run) is left out and named, not the whole term.
     let mut columns = Vec::with_capacity(problem.consider.len());
     let mut failed = Vec::new();
+    let (sub, js_sub, r0_sub) = consider_rows(problem, js, r0);
+    let (pb, js, r0) = match &sub {
+        Some(s) => (s, &js_sub, &r0_sub[..]),
+        None => (problem, js, r0),
+    };
     for c in problem.consider {
-        match consider_column(problem, p, c, r0) {
+        match consider_column(pb, p, c, r0) {
             Some(col) => columns.push((col, c.std)),
             None => failed.push(c.key),
         }
@@ -1217,6 +1222,13 @@ fn add_considered(
         }
         None => *method += " (the considered keys' share could not be formed)",
     }
+    if let Some(sub) = &sub {
+        *method += &format!(
+            " (their columns on every k-th segment, {} of {})",
+            sub.segments.len(),
+            problem.segments.len()
+        );
+    }
     if !failed.is_empty() {
         *method += &format!(
             " (not considered, no replay with it moved ran: {})",
@@ -1224,6 +1236,38 @@ fn add_considered(
         );
     }
     std_consider
+}
+
+/// The segments the considered keys' columns are formed on: on the fast
+/// path with more than [`fast::CONSIDER_SEGMENTS`] segments, every k-th
+/// (the sub-problem, the scaled Jacobian's and the residuals' rows of it);
+/// else all (`None`).
+fn consider_rows<'a>(
+    problem: &Problem<'a>,
+    js: &DMatrix<f64>,
+    r0: &[f64],
+) -> (Option<Problem<'a>>, DMatrix<f64>, Vec<f64>) {
+    let limit = fast::CONSIDER_SEGMENTS;
+    let g = problem.segments.len();
+    if problem.cache.is_none() || g <= limit {
+        return (None, DMatrix::zeros(0, 0), Vec::new());
+    }
+    let idx: Vec<usize> = (0..g).step_by(g.div_ceil(limit)).collect();
+    let mut offsets = Vec::with_capacity(g + 1);
+    offsets.push(0);
+    for s in &problem.segments {
+        offsets.push(offsets.last().copied().unwrap_or(0) + 3 * s.query.len());
+    }
+    if offsets[g] != r0.len() || js.nrows() != r0.len() {
+        return (None, DMatrix::zeros(0, 0), Vec::new());
+    }
+    let rows: Vec<usize> = idx
+        .iter()
+        .flat_map(|&i| offsets[i]..offsets[i + 1])
+        .collect();
+    let js_sub = DMatrix::from_fn(rows.len(), js.ncols(), |i, j| js[(rows[i], j)]);
+    let r0_sub = rows.iter().map(|&i| r0[i]).collect();
+    (Some(problem.subset(&idx)), js_sub, r0_sub)
 }
 
 /// The considered keys as `std_method` names them: each with its σ, or,
