@@ -34,6 +34,12 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// Yaw (rotation about z, ZYX Euler) of a unit quaternion (x, y, z, w)
+/// \[rad\], in (−π, π]: atan2(2(wz + xy), 1 − 2(y² + z²)).
+pub fn quaternion_yaw(x: f64, y: f64, z: f64, w: f64) -> f64 {
+    wrap_angle((2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z)))
+}
+
 /// `pose` in the frame whose origin is `origin` (origin⁻¹ ∘ pose).
 pub fn relative_to(origin: Pose, pose: Pose) -> Pose {
     let (s, c) = origin.psi.sin_cos();

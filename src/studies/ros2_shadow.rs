@@ -201,7 +201,7 @@ impl Session<'_> {
                 rep.bad_poses += 1;
                 continue;
             };
-            let psi = crate::io::run_log::cdr::yaw(q[0], q[1], q[2], q[3]);
+            let psi = crate::model::geometry::quaternion_yaw(q[0], q[1], q[2], q[3]);
             let pose = crate::model::geometry::Pose::new(p.x, p.y, psi);
             let stamp = seconds(m.header.stamp);
             rep.poses += 1;

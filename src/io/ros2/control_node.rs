@@ -4,18 +4,15 @@
 //! controller's signals. Polled like [`super::node::Bridge`]: no spinner.
 
 use anyhow::{Context as _, anyhow};
-use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Node, NodeName, NodeOptions, Publisher, Subscription,
-};
+use ros2_client::{Context, MessageTypeName, Node, Publisher, Subscription};
 
 use super::msg::{
     Bool, Clock, Float64, Header, NavPath, Odometry, PoseStamped, Time, Twist, TwistStamped,
     Vector3,
 };
-use super::node::{profile, publisher, send, topic_name};
+use super::node::{open_node, profile, publisher, send, topic_name};
 use super::qos::{self, TopicQos};
-use crate::io::run_log::cdr::yaw;
-use crate::model::geometry::Pose as PlanarPose;
+use crate::model::geometry::{Pose as PlanarPose, quaternion_yaw};
 
 /// The controller node's name on the graph.
 pub const CONTROL_NODE_NAME: &str = "garcia_twin_control";
@@ -104,33 +101,17 @@ pub struct ControlBridge {
 
 fn planar(p: &super::msg::Pose) -> PlanarPose {
     let q = &p.orientation;
-    PlanarPose::new(p.position.x, p.position.y, yaw(q.x, q.y, q.z, q.w))
-}
-
-/// Join the domain and create the node in its namespace.
-fn open_node(cfg: &ControlBridgeConfig) -> anyhow::Result<(Context, Node)> {
-    let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain))
-        .map_err(|e| anyhow!("cannot join DDS domain {}: {e}", cfg.domain))?;
-    let ns = if cfg.namespace.is_empty() {
-        "/"
-    } else {
-        &cfg.namespace
-    };
-    let name = NodeName::new(ns, CONTROL_NODE_NAME)
-        .map_err(|e| anyhow!("`{ns}` is not a ROS 2 namespace: {e}"))?;
-    let options = NodeOptions::new()
-        .enable_rosout(false)
-        .start_parameter_services(false);
-    let node = context
-        .new_node(name, options)
-        .map_err(|e| anyhow!("cannot create the ROS 2 node: {e}"))?;
-    Ok((context, node))
+    PlanarPose::new(
+        p.position.x,
+        p.position.y,
+        quaternion_yaw(q.x, q.y, q.z, q.w),
+    )
 }
 
 impl ControlBridge {
     /// Join the domain and create the node and its topics.
     pub fn new(cfg: &ControlBridgeConfig) -> anyhow::Result<Self> {
-        let (context, mut node) = open_node(cfg)?;
+        let (context, mut node) = open_node(cfg.domain, None, &cfg.namespace, CONTROL_NODE_NAME)?;
         let ns = cfg.namespace.as_str();
         let topic = |t: &str, pkg: &str, ty: &str, q: TopicQos| {
             let name = topic_name(ns, t)?;

@@ -158,7 +158,7 @@ mod tests {
         );
         assert_eq!(t.transform.translation.x, o.pose.pose.position.x);
         let q = &o.pose.pose.orientation;
-        assert!((crate::io::run_log::cdr::yaw(q.x, q.y, q.z, q.w) + 2.0).abs() < 1e-12);
+        assert!((crate::model::geometry::quaternion_yaw(q.x, q.y, q.z, q.w) + 2.0).abs() < 1e-12);
         assert_eq!(
             (o.twist.twist.linear.x, o.twist.twist.angular.z),
             (0.2, 0.5)

@@ -270,7 +270,7 @@ mod tests {
 
     /// The yaw by the bag reader's general ZYX decoder: an independent oracle.
     pub(super) fn yaw_of(q: &Quaternion) -> f64 {
-        crate::io::run_log::cdr::yaw(q.x, q.y, q.z, q.w)
+        crate::model::geometry::quaternion_yaw(q.x, q.y, q.z, q.w)
     }
 
     #[test]

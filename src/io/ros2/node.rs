@@ -50,21 +50,39 @@ pub struct BridgeConfig {
     pub interface: Option<std::net::IpAddr>,
 }
 
-/// The DDS participant of `cfg` (its domain, and its interface if given).
-fn join(cfg: &BridgeConfig) -> anyhow::Result<Context> {
-    let err = |e: &dyn std::fmt::Display| anyhow!("cannot join DDS domain {}: {e}", cfg.domain);
-    match cfg.interface {
+/// Join DDS domain `domain` (only on `interface` when given: RustDDS's
+/// `with_only_networks`) and create the node `name` in `namespace` ("" for
+/// none), with neither rosout nor parameter services: the nodes of this
+/// bridge have no parameters to serve.
+pub(super) fn open_node(
+    domain: u16,
+    interface: Option<std::net::IpAddr>,
+    namespace: &str,
+    name: &str,
+) -> anyhow::Result<(Context, Node)> {
+    let err = |e: &dyn std::fmt::Display| anyhow!("cannot join DDS domain {domain}: {e}");
+    let context = match interface {
         None => {
-            Context::with_options(ContextOptions::new().domain_id(cfg.domain)).map_err(|e| err(&e))
+            Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| err(&e))?
         }
         Some(ip) => {
-            let dp = ros2_client::dds::rustdds::DomainParticipantBuilder::new(cfg.domain)
+            let dp = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain)
                 .with_only_networks([ip])
                 .build()
                 .map_err(|e| err(&e))?;
-            Context::from_domain_participant(dp).map_err(|e| err(&e))
+            Context::from_domain_participant(dp).map_err(|e| err(&e))?
         }
-    }
+    };
+    let ns = if namespace.is_empty() { "/" } else { namespace };
+    let node_name =
+        NodeName::new(ns, name).map_err(|e| anyhow!("`{ns}` is not a ROS 2 namespace: {e}"))?;
+    let options = NodeOptions::new()
+        .enable_rosout(false)
+        .start_parameter_services(false);
+    let node = context
+        .new_node(node_name, options)
+        .map_err(|e| anyhow!("cannot create the ROS 2 node: {e}"))?;
+    Ok((context, node))
 }
 
 /// The DDS type name of `geometry_msgs/TwistStamped` (what discovery reports).
@@ -231,20 +249,7 @@ impl Bridge {
     /// Join domain `cfg.domain` and create the node and its topics for
     /// `robot` (whose URDF and fixed transforms are published at once, latched).
     pub fn new(cfg: &BridgeConfig, robot: &Robot) -> anyhow::Result<Self> {
-        let context = join(cfg)?;
-        let ns = if cfg.namespace.is_empty() {
-            "/"
-        } else {
-            &cfg.namespace
-        };
-        let name = NodeName::new(ns, NODE_NAME)
-            .map_err(|e| anyhow!("`{ns}` is not a ROS 2 namespace: {e}"))?;
-        let options = NodeOptions::new()
-            .enable_rosout(false)
-            .start_parameter_services(false);
-        let mut node = context
-            .new_node(name, options)
-            .map_err(|e| anyhow!("cannot create the ROS 2 node: {e}"))?;
+        let (context, mut node) = open_node(cfg.domain, cfg.interface, &cfg.namespace, NODE_NAME)?;
         let ns = cfg.namespace.as_str();
         let pubs = Publishers::new(&mut node, ns, cfg.clock)?;
         let mut bridge = Self {

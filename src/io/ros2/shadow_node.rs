@@ -7,13 +7,11 @@
 //! at the horizon). Polled like [`super::node::Bridge`]: no spinner thread.
 
 use anyhow::{Context as _, anyhow};
-use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Node, NodeName, NodeOptions, Publisher, Subscription,
-};
+use ros2_client::{Context, MessageTypeName, Node, Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
 use super::msg::{Header, Odometry, PoseStamped, Twist, Vector3};
-use super::node::{profile, publisher, send, topic_name};
+use super::node::{open_node, profile, publisher, send, topic_name};
 use super::qos::{self, TopicQos};
 
 /// The shadow node's name on the graph.
@@ -80,21 +78,7 @@ fn take_all<M: 'static + serde::de::DeserializeOwned>(
 impl ShadowBridge {
     /// Join domain `cfg.domain` and create the node and its topics.
     pub fn new(cfg: &ShadowBridgeConfig) -> anyhow::Result<Self> {
-        let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain))
-            .map_err(|e| anyhow!("cannot join DDS domain {}: {e}", cfg.domain))?;
-        let ns = if cfg.namespace.is_empty() {
-            "/"
-        } else {
-            &cfg.namespace
-        };
-        let name = NodeName::new(ns, SHADOW_NODE_NAME)
-            .map_err(|e| anyhow!("`{ns}` is not a ROS 2 namespace: {e}"))?;
-        let options = NodeOptions::new()
-            .enable_rosout(false)
-            .start_parameter_services(false);
-        let mut node = context
-            .new_node(name, options)
-            .map_err(|e| anyhow!("cannot create the ROS 2 node: {e}"))?;
+        let (context, mut node) = open_node(cfg.domain, None, &cfg.namespace, SHADOW_NODE_NAME)?;
         let ns = cfg.namespace.as_str();
         let topic = |t: &str, pkg: &str, ty: &str, q: TopicQos| {
             let name = topic_name(ns, t)?;

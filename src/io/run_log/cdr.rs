@@ -8,7 +8,7 @@
 //! terminating NUL, then the bytes; sequences are a `uint32` count, then the
 //! elements; fixed arrays are the elements alone.
 
-use crate::model::geometry::{Pose, wrap_angle};
+use crate::model::geometry::{Pose, quaternion_yaw};
 
 /// The ROS 2 types the log reader decodes.
 pub const POSE_STAMPED: &str = "geometry_msgs/msg/PoseStamped";
@@ -141,7 +141,11 @@ impl<'a> Cdr<'a> {
         let [qx, qy, qz] = self.vec3("pose.orientation")?;
         let qw = self.f64("pose.orientation.w")?;
         let (q, norm) = normalised([qx, qy, qz, qw])?;
-        Ok((Pose::new(x, y, yaw(q[0], q[1], q[2], q[3])), z, norm))
+        Ok((
+            Pose::new(x, y, quaternion_yaw(q[0], q[1], q[2], q[3])),
+            z,
+            norm,
+        ))
     }
 
     fn skip_f64s(&mut self, n: usize, field: &str) -> Result<(), String> {
@@ -179,11 +183,6 @@ pub fn normalised(q: [f64; 4]) -> Result<([f64; 4], f64), String> {
     let s = q.map(|v| v / m);
     let n = s.iter().map(|v| v * v).sum::<f64>().sqrt();
     Ok((s.map(|v| v / n), n * m))
-}
-
-/// Yaw (rotation about z, ZYX Euler) of a unit quaternion \[rad\].
-pub fn yaw(x: f64, y: f64, z: f64, w: f64) -> f64 {
-    wrap_angle((2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z)))
 }
 
 /// A decoded pose message: its header stamp \[ns\] and the planar pose.
@@ -397,13 +396,13 @@ mod tests {
     fn yaw_of_rotations_about_z_and_tilted() {
         for psi in [-3.0, -1.0, 0.0, 0.5, 3.1] {
             let (s, c) = (psi / 2.0f64).sin_cos();
-            assert!((yaw(0.0, 0.0, s, c) - psi).abs() < 1e-15);
+            assert!((quaternion_yaw(0.0, 0.0, s, c) - psi).abs() < 1e-15);
         }
         // Tilted (roll 0.1 after yaw 0.7): the ZYX yaw is still 0.7.
         let (sy, cy) = (0.35f64).sin_cos();
         let (sr, cr) = (0.05f64).sin_cos();
         let (w, x, y, z) = (cy * cr, cy * sr, sy * sr, sy * cr);
-        assert!((yaw(x, y, z, w) - 0.7).abs() < 1e-12);
+        assert!((quaternion_yaw(x, y, z, w) - 0.7).abs() < 1e-12);
     }
 
     #[test]

@@ -11,10 +11,10 @@
 //!    the full fit's to within the subset's statistical error;
 //! 2. **refines** on every segment by Gauss–Newton, shortening a step that
 //!    raises the cost (Levenberg–Marquardt damping): with forward differences
-//!    (n replays for n parameters, each over the central difference's own
-//!    + side) while the step is large, then with the analysis's own
+//!    (n replays for n parameters, each the plus side of the central
+//!    difference) while the step is large, then with the analysis's own
 //!    central-difference Jacobian ([`super::jacobian`]: n more replays, the
-//!    + sides from the cache), until its step is below [`REFINE_TOL`] of
+//!    plus sides from the cache), until its step is below [`REFINE_TOL`] of
 //!    every parameter's size or [`SIGNIFICANT`] of its noise-only standard
 //!    deviation, or no damping lowers the cost;
 //! 3. **caches** every replay of the full problem by the exact model it ran
