@@ -121,6 +121,9 @@ fn cmd_sim(a: &Ros2SimArgs) -> anyhow::Result<ExitCode> {
         .iter()
         .map(|p| load_scenario(*p, None, None))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    // The rate against the physics clock, before any banner or DDS.
+    crate::model::clock::Ticker::new(scenarios[0].clock(), opts_rate(a)?)
+        .map_err(|e| flags().err("--rate", e))?;
     let robots: Vec<RobotSpec> = scenarios
         .iter()
         .zip(&namespaces)
@@ -133,7 +136,7 @@ fn cmd_sim(a: &Ros2SimArgs) -> anyhow::Result<ExitCode> {
         domain,
         stamped: a.stamped.then_some(true),
         interface: a.interface.as_deref().map(interface).transpose()?,
-        rate_hz: f.positive("--rate", a.rate.unwrap_or(ros2_sim::RATE_HZ))?,
+        rate_hz: opts_rate(a)?,
         sim_time: a.sim_time,
         duration,
         lockstep: a.lockstep,
@@ -165,6 +168,11 @@ fn cmd_sim(a: &Ros2SimArgs) -> anyhow::Result<ExitCode> {
     }
     // Stopped by a signal on request: the normal end of a node without --duration.
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--rate`, positive, else [`ros2_sim::RATE_HZ`].
+fn opts_rate(a: &Ros2SimArgs) -> anyhow::Result<f64> {
+    Ok(flags().positive("--rate", a.rate.unwrap_or(ros2_sim::RATE_HZ))?)
 }
 
 /// The closing lines: the run, then each robot's commands.
