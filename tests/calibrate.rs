@@ -376,7 +376,7 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
         gauss_newton_iters: 2,
         ..Options::default()
     };
-    let fit = |threads: usize| {
+    let fit_with = |opts: &Options, threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -386,6 +386,7 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
                     .unwrap()
             })
     };
+    let fit = |threads: usize| fit_with(&opts, threads);
     let (a, ma) = fit(1);
     let (b, mb) = fit(3);
     assert!(a.segments > 2);
@@ -399,16 +400,7 @@ fn calibration_does_not_depend_on_the_number_of_threads() {
         exhaustive: false,
         ..opts
     };
-    let fit = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts.clone())
-                    .unwrap()
-            })
-    };
+    let fit = |threads: usize| fit_with(&opts, threads);
     let (c, mc) = fit(1);
     let (d, md) = fit(2);
     assert!(c.search.starts_with("fast"), "{}", c.search);

@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 
-from ros2_peer import REFUSED, interfaces, stamp, types, yaw
+from ros2_peer import REFUSED, refused, stamp, types, yaw
 
 
 def main() -> int:
@@ -30,9 +30,7 @@ def main() -> int:
                     help="then SIGTERM the controller this long after the start (0: wait for it)")
     ap.add_argument("--timeout", type=float, default=150.0, help="bound on the controller's run")
     a = ap.parse_args()
-    found = interfaces()
-    if found != ["lo"]:
-        print(json.dumps({"refused": f"interfaces {found}: DDS runs only where lo is the only one"}))
+    if refused():
         return REFUSED
     return run(a)
 

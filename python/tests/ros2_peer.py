@@ -27,6 +27,15 @@ def interfaces() -> list:
     return sorted(line.split(":")[0].strip() for line in lines if ":" in line)
 
 
+def refused() -> bool:
+    """Print the refusal and say so unless `lo` is this namespace's only interface: no DDS
+    traffic may reach any other."""
+    found = interfaces()
+    if found != ["lo"]:
+        print(json.dumps({"refused": f"interfaces {found}: DDS runs only where lo is the only one"}))
+    return found != ["lo"]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cmd-seconds", type=float, default=0.0, help="publish cmd_vel this long")
@@ -45,9 +54,7 @@ def main() -> int:
                     help="join tf_static and robot_description this long after the first command")
     ap.add_argument("twin", nargs=argparse.REMAINDER)
     a = ap.parse_args()
-    found = interfaces()
-    if found != ["lo"]:
-        print(json.dumps({"refused": f"interfaces {found}: DDS runs only where lo is the only one"}))
+    if refused():
         return REFUSED
     twin_cmd = a.twin[1:] if a.twin[:1] == ["--"] else a.twin
     return run(a, twin_cmd)

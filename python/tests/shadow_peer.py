@@ -20,7 +20,7 @@ import sys
 import time
 from dataclasses import dataclass
 
-from ros2_peer import REFUSED, interfaces, types
+from ros2_peer import REFUSED, refused, types
 
 
 def divergence_type(T):
@@ -48,9 +48,7 @@ def main() -> int:
     ap.add_argument("--kill", action="store_true", help="stop the shadow with SIGKILL instead of SIGTERM")
     ap.add_argument("twin", nargs=argparse.REMAINDER)
     a = ap.parse_args()
-    found = interfaces()
-    if found != ["lo"]:
-        print(json.dumps({"refused": f"interfaces {found}: DDS runs only where lo is the only one"}))
+    if refused():
         return REFUSED
     twin_cmd = a.twin[1:] if a.twin[:1] == ["--"] else a.twin
     return run(a, twin_cmd, read_log(a.log, a.seconds))

@@ -3,14 +3,14 @@
 //! simulated time, and the publishers of `cmd_vel`, the path and the
 //! controller's signals. Polled like [`super::node::Bridge`]: no spinner.
 
-use anyhow::{Context as _, anyhow};
-use ros2_client::{Context, MessageTypeName, Node, Publisher, Subscription};
+use anyhow::Context as _;
+use ros2_client::{Context, Node, Publisher, Subscription};
 
 use super::msg::{
     Bool, Clock, Float64, Header, NavPath, Odometry, PoseStamped, Time, Twist, TwistStamped,
     Vector3,
 };
-use super::node::{open_node, profile, publisher, send, topic_name};
+use super::node::{create_topic, open_node, publisher, send};
 use super::qos::{self, TopicQos};
 use crate::model::geometry::{Pose as PlanarPose, quaternion_yaw};
 
@@ -113,11 +113,8 @@ impl ControlBridge {
     pub fn new(cfg: &ControlBridgeConfig) -> anyhow::Result<Self> {
         let (context, mut node) = open_node(cfg.domain, None, &cfg.namespace, CONTROL_NODE_NAME)?;
         let ns = cfg.namespace.as_str();
-        let topic = |t: &str, pkg: &str, ty: &str, q: TopicQos| {
-            let name = topic_name(ns, t)?;
-            node.create_topic(&name, MessageTypeName::new(pkg, ty), &profile(q))
-                .map_err(|e| anyhow!("cannot create the topic {name}: {e}"))
-        };
+        let mut topic =
+            |t: &str, pkg: &str, ty: &str, q: TopicQos| create_topic(&mut node, ns, t, pkg, ty, q);
         let pose_t = match cfg.odometry {
             true => topic(&cfg.pose_topic, "nav_msgs", "Odometry", POSE_QOS)?,
             false => topic(&cfg.pose_topic, "geometry_msgs", "PoseStamped", POSE_QOS)?,

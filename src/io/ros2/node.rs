@@ -213,17 +213,27 @@ pub(super) fn topic_name(namespace: &str, topic: &str) -> anyhow::Result<Name> {
     Name::parse(&full).map_err(|e| anyhow!("`{full}` is not a ROS 2 topic name: {e}"))
 }
 
+/// Topic `topic` under namespace `ns`, of type `package/msg/type_name`, with QoS `q`.
+pub(super) fn create_topic(
+    node: &mut Node,
+    ns: &str,
+    topic: &str,
+    package: &str,
+    type_name: &str,
+    q: TopicQos,
+) -> anyhow::Result<ros2_client::dds::rustdds::Topic> {
+    let name = topic_name(ns, topic)?;
+    node.create_topic(&name, MessageTypeName::new(package, type_name), &profile(q))
+        .map_err(|e| anyhow!("cannot create the topic {name}: {e}"))
+}
+
 /// A publisher of topic `t` under `ns`, with its type and QoS.
 fn make_publisher<M: Serialize>(
     node: &mut Node,
     ns: &str,
     t: &topics::Topic,
 ) -> anyhow::Result<Publisher<M>> {
-    let name = topic_name(ns, t.name)?;
-    let ty = MessageTypeName::new(t.package, t.type_name);
-    let topic = node
-        .create_topic(&name, ty, &profile(t.qos))
-        .map_err(|e| anyhow!("cannot create the topic {name}: {e}"))?;
+    let topic = create_topic(node, ns, t.name, t.package, t.type_name, t.qos)?;
     publisher(node, &topic).with_context(|| format!("cannot create the {} endpoint", t.name))
 }
 

@@ -6,12 +6,12 @@
 //! error \[rad\], z the horizon \[s\], stamped with the measured pose's stamp
 //! at the horizon). Polled like [`super::node::Bridge`]: no spinner thread.
 
-use anyhow::{Context as _, anyhow};
-use ros2_client::{Context, MessageTypeName, Node, Publisher, Subscription};
+use anyhow::Context as _;
+use ros2_client::{Context, Node, Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
 use super::msg::{Header, Odometry, PoseStamped, Twist, Vector3};
-use super::node::{open_node, profile, publisher, send, topic_name};
+use super::node::{create_topic, open_node, publisher, send};
 use super::qos::{self, TopicQos};
 
 /// The shadow node's name on the graph.
@@ -80,13 +80,8 @@ impl ShadowBridge {
     pub fn new(cfg: &ShadowBridgeConfig) -> anyhow::Result<Self> {
         let (context, mut node) = open_node(cfg.domain, None, &cfg.namespace, SHADOW_NODE_NAME)?;
         let ns = cfg.namespace.as_str();
-        let topic = |t: &str, pkg: &str, ty: &str, q: TopicQos| {
-            let name = topic_name(ns, t)?;
-            let topic = node
-                .create_topic(&name, MessageTypeName::new(pkg, ty), &profile(q))
-                .map_err(|e| anyhow!("cannot create the topic {name}: {e}"))?;
-            anyhow::Ok(topic)
-        };
+        let mut topic =
+            |t: &str, pkg: &str, ty: &str, q: TopicQos| create_topic(&mut node, ns, t, pkg, ty, q);
         let t_cmd = topic(&cfg.cmd_topic, "geometry_msgs", "Twist", qos::DEFAULT)?;
         let t_pose = topic(&cfg.pose_topic, "geometry_msgs", "PoseStamped", POSE_QOS)?;
         let t_odom = topic("twin/odom", "nav_msgs", "Odometry", qos::DEFAULT)?;
