@@ -153,3 +153,57 @@ fn ctrl_c_stops_the_run_and_closes_the_recording() {
     );
     assert!(rec.rows_of("plots/errors/x_e") > 0);
 }
+
+/// A shadow's recording: each window's divergence is a plotted series (one
+/// row per window, the values given back), and the path-following
+/// controller's series, which a shadow does not have, are not written (they
+/// would be zeros that read as a perfect tracker).
+#[test]
+fn a_shadow_recording_plots_the_divergence_and_no_controller_errors() {
+    use garcia_twin::io::rrd::{DIVERGENCE_HEADING, DIVERGENCE_POSITION, Recorder, Sink};
+    use garcia_twin::sim::trace::{ControlSignals, Sample};
+    let dir = scratch("rec-shadow");
+    let file = dir.join("shadow.rrd");
+    let sc = paper();
+    let meta = garcia_twin::io::rrd::scenario_meta(&sc, garcia_twin::sim::PlantKind::Twin);
+    let mut r = Recorder::create_shadow(&meta, &[Sink::File(file.clone())]).unwrap();
+    let windows = [(0.004, 0.01), (0.021, -0.07), (0.0125, 0.033)];
+    for k in 0..300u64 {
+        let pose = garcia_twin::model::geometry::Pose::new(0.001 * k as f64, 0.0, 0.0);
+        r.push(&Sample {
+            step: k,
+            t_ns: k as i64 * 10_000_000,
+            pose,
+            velocity: [0.1, 0.0],
+            measured: pose,
+            odometry: None,
+            control: ControlSignals {
+                v: 0.1,
+                omega: 0.0,
+                ..ControlSignals::default()
+            },
+            wheels: None,
+        });
+        if k % 100 == 99 {
+            let (p, h) = windows[(k / 100) as usize];
+            r.divergence(k as i64 * 10_000_000, p, h);
+        }
+    }
+    r.finish().unwrap();
+    let rec = read_back(&file).unwrap();
+    assert!(rec.has_footer && rec.has_blueprint);
+    assert_eq!(rec.rows_of(DIVERGENCE_POSITION), 3);
+    assert_eq!(rec.rows_of(DIVERGENCE_HEADING), 3);
+    assert_eq!(rec.last_scalar[DIVERGENCE_POSITION], 0.0125);
+    assert_eq!(rec.last_scalar[DIVERGENCE_HEADING], 0.033);
+    assert_eq!(rec.last_sim_time_ns[DIVERGENCE_POSITION], 2_990_000_000);
+    assert_eq!(rec.rows_of("plots/control/v"), 300);
+    for gone in [
+        "plots/errors/x_e",
+        "plots/errors/psi_e",
+        "plots/lyapunov/W",
+        "plots/speed_assignment/theta",
+    ] {
+        assert!(!rec.has_entity(gone), "{gone} in {:?}", rec.entity_paths);
+    }
+}

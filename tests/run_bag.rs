@@ -107,3 +107,83 @@ fn sigterm_mid_run_leaves_a_complete_bag() {
     assert!(n > 100 && n < 3000 * 120, "{n} poses");
     assert_eq!(file_names(&dir), vec!["cut.mcap".to_string()]);
 }
+
+/// A live session's bag (`ros2 shadow --bag`) as a SIGKILL leaves it: the
+/// file under its final name as it stood after a flush, or cut anywhere in
+/// the chunk being written. The reader takes every message of the whole
+/// chunks, says the footer is missing, and refuses nothing; a finished one
+/// has its footer and no such warning.
+#[test]
+fn a_streaming_bag_cut_by_a_kill_reads_to_its_last_whole_chunk() {
+    use garcia_twin::io::run_log::bag_write::BagWriter;
+    use garcia_twin::io::run_log::cdr::{POSE_STAMPED, TWIST};
+    use garcia_twin::io::run_log::cdr_encode as enc;
+    use garcia_twin::model::geometry::Pose;
+    let dir = scratch("stream-bag");
+    let path = dir.join("live.mcap");
+    let mut bag = BagWriter::create_streaming(&path).unwrap();
+    let mut flushed = Vec::new();
+    // 3 s at 100 Hz, a chunk flushed every second (as the shadow does).
+    for k in 0..300u64 {
+        let ns = 1_000_000_000 + k * 10_000_000;
+        let p = Pose::new(0.002 * k as f64, 0.0, 0.0);
+        let pose = enc::pose_stamped(ns as i64, "world", p);
+        bag.write("/mocap/pose", POSE_STAMPED, ns, &pose).unwrap();
+        bag.write("/cmd_vel", TWIST, ns, &enc::twist(0.2, 0.0))
+            .unwrap();
+        if k % 100 == 99 {
+            bag.flush().unwrap();
+            flushed.push(std::fs::read(&path).unwrap());
+        }
+    }
+    let spec = spec("/mocap/pose");
+    let killed = dir.join("killed.mcap");
+    for (i, bytes) in flushed.iter().enumerate() {
+        // At the flush, and with half of the next chunk's bytes behind it.
+        let next = flushed.get(i + 1).map_or(&bytes[..], |b| &b[..]);
+        let torn = &next[..(bytes.len() + next.len()) / 2];
+        for (cut, whole) in [(&bytes[..], true), (torn, i == 2)] {
+            std::fs::write(&killed, cut).unwrap();
+            let log = Log::read(&killed, &spec).unwrap();
+            let n = log.poses.len();
+            // The whole chunks, and of a torn one the whole messages in it.
+            let most = if whole {
+                100 * (i + 1)
+            } else {
+                100 * (i + 2) - 1
+            };
+            assert!(
+                n >= 100 * (i + 1) && n <= most,
+                "chunk {i}, {} bytes: {n}",
+                cut.len()
+            );
+            for (k, p) in log.poses.iter().enumerate() {
+                assert!(
+                    (p.value.x - 0.002 * k as f64).abs() < 1e-12
+                        && (p.t - 0.01 * k as f64).abs() < 1e-9
+                );
+            }
+            let cmds = log.twist.as_ref().unwrap().len();
+            assert!(cmds + 1 >= n && cmds <= n, "{cmds} commands, {n} poses");
+            assert!(
+                log.warnings
+                    .iter()
+                    .any(|w| w.contains("without its footer")),
+                "{:?}",
+                log.warnings
+            );
+        }
+    }
+    bag.finish().unwrap();
+    let log = Log::read(&path, &spec).unwrap();
+    assert_eq!(log.poses.len(), 300);
+    assert!(
+        !log.warnings.iter().any(|w| w.contains("footer")),
+        "{:?}",
+        log.warnings
+    );
+    assert_eq!(
+        file_names(&dir),
+        vec!["killed.mcap".to_string(), "live.mcap".to_string()]
+    );
+}

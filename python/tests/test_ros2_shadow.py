@@ -80,13 +80,63 @@ def test_the_clean_log_raises_none(logs):
     assert "divergence alarm" not in r["twin_stderr"]
 
 
-def test_the_rrd_of_a_sigkilled_shadow_is_readable(logs):
+def read_footerless(path):
+    """Every message of an MCAP that may end without its summary and footer, front to back with the `mcap`
+    package's non-seeking reader (its recovery path), by topic; and whether the end was cut."""
+    from mcap.exceptions import EndOfFile
+    from mcap.reader import NonSeekingReader
+
+    topics, cut = {}, False
+    with open(path, "rb") as f:
+        try:
+            for _schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                topics.setdefault(channel.topic, []).append(message)
+        except EndOfFile:
+            cut = True
+    return topics, cut
+
+
+def test_the_rrd_and_bag_of_a_sigkilled_shadow_are_readable(logs):
     gt = pytest.importorskip("garcia_twin")
-    rrd = logs["dir"] / "killed.rrd"
-    r = shadow(logs["small"], "--rrd", str(rrd), kill=True)
+    pytest.importorskip("mcap")
+    rrd, bag = logs["dir"] / "killed.rrd", logs["dir"] / "killed.mcap"
+    r = shadow(logs["small"], "--rrd", str(rrd), "--bag", str(bag), kill=True)
     assert r["twin_rc"] == -9
     rec = gt.inspect_recording(rrd)
     assert not rec["has_footer"]  # killed: no footer, but everything flushed before the kill decodes
     # 100 Hz rows of the twin over most of the replay (flushed every 250 ms), and the alarms in its log.
     assert rec["rows"]["plots/control/v"] > 100 * (SECONDS - 2), rec["rows"]
     assert "world/measured" in rec["entities"] and rec["rows"].get("log", 0) >= 1
+    # The divergence, one row per window as on the topic; no controller errors (a shadow has no path).
+    assert rec["rows"]["plots/divergence/position"] >= len(r["divergence"]) - 2 >= SECONDS - 4, rec["rows"]
+    assert rec["rows"]["plots/divergence/heading"] == rec["rows"]["plots/divergence/position"]
+    assert not [e for e in rec["entities"] if e.startswith(("plots/errors", "plots/lyapunov"))], rec["entities"]
+    # The bag, under its final name and cut at the kill: every whole chunk (one a second) reads back.
+    assert bag.exists() and not list(logs["dir"].glob(".killed.mcap.partial*"))
+    assert not bag.read_bytes().endswith(b"\x89MCAP0\r\n")  # no footer: it was killed
+    topics, _ = read_footerless(bag)
+    poses, cmds = topics["/mocap/pose"], topics["/cmd_vel"]
+    assert len(poses) > 100 * (SECONDS - 3) and len(cmds) > 100 * (SECONDS - 3), {k: len(v) for k, v in topics.items()}
+    assert len(topics["/twin/divergence"]) >= SECONDS - 4 and len(topics["/twin/odom"]) > 100 * (SECONDS - 3)
+    # garcia-twin's replay reads it too, says it was cut, and replays its windows.
+    p = subprocess.run([str(cli_binary()), "replay", str(bag), "--pose-topic", "/mocap/pose", "--command-topic",
+                        "/cmd_vel", "--no-record", "--json", "--horizons", "1"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "without its footer" in p.stderr, p.stderr
+    v = json.loads(p.stdout)
+    assert v["twin"]["horizons"][0]["windows"] >= SECONDS - 4, v["twin"]["horizons"]
+
+
+def test_a_sigtermed_shadows_bag_is_complete(logs):
+    pytest.importorskip("mcap")
+    from mcap.reader import make_reader
+
+    bag = logs["dir"] / "clean.mcap"
+    r = shadow(logs["clean"], "--bag", str(bag))
+    assert r["twin_rc"] == 0, r["twin_stderr"]
+    with open(bag, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()  # the seeking reader: summary and footer are there
+        counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
+    assert counts["/mocap/pose"] > 100 * (SECONDS - 2) and counts["/twin/divergence"] >= SECONDS - 2, counts

@@ -3,7 +3,10 @@
 //! twin, publishes `twin/odom` and, at the end of each window,
 //! `twin/divergence`; a divergence past a threshold is an alarm, warned about
 //! (rate limited) and counted. The session goes as it runs to an `.rrd`
-//! (flushed every 250 ms, readable after a kill) and, if asked, to a bag.
+//! (flushed every 250 ms, readable after a kill; each window's divergence
+//! under `plots/divergence/{position,heading}`) and, if asked, to a bag
+//! (a whole chunk written every second under its final name: after a kill
+//! it is readable to its last second, see [`BagWriter::create_streaming`]).
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -108,11 +111,15 @@ pub fn run(
         Some(f) => {
             let meta = crate::io::rrd::scenario_meta(scenario, crate::sim::PlantKind::Twin);
             let sinks = [crate::io::rrd::Sink::File(f.clone())];
-            Some(crate::io::rrd::Recorder::create(&meta, &sinks)?)
+            Some(crate::io::rrd::Recorder::create_shadow(&meta, &sinks)?)
         }
         None => None,
     };
-    let bag = opts.bag.as_deref().map(BagWriter::create).transpose()?;
+    let bag = opts
+        .bag
+        .as_deref()
+        .map(BagWriter::create_streaming)
+        .transpose()?;
     let mut s = Session {
         bridge: ShadowBridge::new(&opts.bridge)?,
         bag,
@@ -250,6 +257,12 @@ impl Session<'_> {
                 wall_ns().max(0) as u64,
                 &data,
             )?;
+        }
+        if let Some(r) = &mut self.rrd {
+            // The horizon's stamp on the twin's clock (the recording's).
+            let now = shadow.live().t();
+            let t = shadow.robot_time().map_or(now, |rt| d.stamp + now - rt);
+            r.divergence((t * 1e9).round() as i64, d.position, d.heading);
         }
         rep.windows += 1;
         if rep.divergences.len() >= KEPT {

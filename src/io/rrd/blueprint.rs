@@ -107,6 +107,28 @@ pub(crate) fn single_run(title: &str, wheels: bool) -> Blueprint {
     )
 }
 
+/// Layout of a live shadow: the world and the log beside the divergence,
+/// the robot's commands and the twin's speed, and the twin's wheels.
+pub(crate) fn shadow(title: &str) -> Blueprint {
+    let left = Vertical::new([
+        Spatial2DView::new(title)
+            .with_origin("/")
+            .with_contents(["+ /world/**"])
+            .into(),
+        TextLogView::new("Events").with_origin("/log").into(),
+    ])
+    .with_row_shares([0.7, 0.3]);
+    let plots = Vertical::new([
+        plot(
+            "Divergence at the horizon",
+            &["plots/divergence/**".to_owned()],
+        ),
+        plot("Commands v, ω", &["plots/control/**".to_owned()]),
+        plot("Twin speed", &["plots/path_speed/**".to_owned()]),
+    ]);
+    finish(Horizontal::new([left.into(), plots.into()]).with_column_shares([0.45, 0.55]))
+}
+
 /// Layout of the kinematic/twin overlay.
 pub(crate) fn overlay(title: &str) -> Blueprint {
     let deviation = plot(

@@ -19,6 +19,10 @@
 //! | `plots/wheels/{left,right}/{command,speed,torque,voltage}`, `plots/slip/{left,right}/{longitudinal,lateral}` | scalars | one per sample with wheels |
 //! | `log` | text log of events | one per event |
 //!
+//! A shadow's recording ([`Recorder::create_shadow`]) has only `plots/control/{v,omega}` and
+//! `plots/path_speed/speed` of the plots above, and [`DIVERGENCE_POSITION`] and
+//! [`DIVERGENCE_HEADING`], one row per window.
+//!
 //! The overlay of [`write_overlay`] holds `world/{kinematic,twin}/{robot,reference,trail}`,
 //! the plots under `plots/kinematic/…` and `plots/twin/…` (same relative paths as above)
 //! and `plots/deviation/position`.
@@ -48,6 +52,10 @@ use writer::{PlantStyle, PlantWriter};
 
 /// Application id of every recording.
 pub const APPLICATION_ID: &str = "garcia-twin";
+/// A shadow's position divergence at each window's horizon \[m\].
+pub const DIVERGENCE_POSITION: &str = "plots/divergence/position";
+/// A shadow's heading divergence (measured − twin) at each window's horizon \[rad\].
+pub const DIVERGENCE_HEADING: &str = "plots/divergence/heading";
 /// Default display rate of poses \[Hz\].
 pub const DEFAULT_POSE_RATE_HZ: f64 = 60.0;
 /// Samples buffered before a column-wise flush.
@@ -250,7 +258,61 @@ impl Recorder {
         validate(meta)?;
         let name = meta.recording_name();
         let wheels = meta.model != "kinematic";
-        let rec = open_stream(&name, sinks, blueprint::single_run(&name, wheels))?;
+        Self::open(meta, sinks, blueprint::single_run(&name, wheels), true)
+    }
+
+    /// A live shadow's recording (`ros2 shadow`): the twin beside the
+    /// measured poses, the robot's commands and the twin's speed (no
+    /// path-following controller's series: a shadow has none), and each
+    /// window's divergence ([`Recorder::divergence`]) under
+    /// [`DIVERGENCE_POSITION`] and [`DIVERGENCE_HEADING`].
+    pub fn create_shadow(meta: &RecordMeta, sinks: &[Sink]) -> anyhow::Result<Recorder> {
+        validate(meta)?;
+        let name = meta.recording_name();
+        let r = Self::open(meta, sinks, blueprint::shadow(&name), false)?;
+        if let Some(rec) = &r.rec {
+            for (path, label, color) in [
+                (DIVERGENCE_POSITION, "position error [m]", [214, 39, 40]),
+                (DIVERGENCE_HEADING, "heading error [rad]", [148, 103, 189]),
+            ] {
+                rec.log_static(
+                    path,
+                    &SeriesLines::new()
+                        .with_names([label])
+                        .with_colors([Color::from_rgb(color[0], color[1], color[2])])
+                        .with_widths([1.5]),
+                )?;
+            }
+        }
+        Ok(r)
+    }
+
+    /// One shadow window's divergence at its horizon, at sim time `t_ns`:
+    /// the position error \[m\] and the heading error (measured − twin) \[rad\].
+    pub fn divergence(&mut self, t_ns: i64, position: f64, heading: f64) {
+        let Some(rec) = &self.rec else { return };
+        let times = [
+            TimeColumn::new_duration_nanos(SIM_TIME, [t_ns]),
+            TimeColumn::new_sequence(STEP, [self.last_step as i64]),
+        ];
+        for (path, value) in [
+            (DIVERGENCE_POSITION, position),
+            (DIVERGENCE_HEADING, heading),
+        ] {
+            let mut v = vec![value];
+            if let Err(e) = writer::send_scalars(rec, path, &times, &mut v) {
+                rerun::external::re_log::warn_once!("recording: {e}");
+            }
+        }
+    }
+
+    fn open(
+        meta: &RecordMeta,
+        sinks: &[Sink],
+        blueprint: rerun::blueprint::Blueprint,
+        controller: bool,
+    ) -> anyhow::Result<Recorder> {
+        let rec = open_stream(&meta.recording_name(), sinks, blueprint)?;
         log_scene(&rec, meta)?;
         let style = PlantStyle {
             world: "world".into(),
@@ -260,6 +322,7 @@ impl Recorder {
             lighten: false,
             series_color: None,
             measurements: true,
+            controller,
         };
         let writer = PlantWriter::new(&rec, style, &meta.geometry, meta.pose_rate_hz)?;
         Ok(Recorder {
@@ -438,6 +501,7 @@ fn write_overlay_rows(
             lighten,
             series_color: None,
             measurements: false,
+            controller: true,
         };
         write_plant(rec, meta, style, samples)?;
     }
@@ -545,6 +609,7 @@ pub fn stage_runs_overlay(
                     lighten: false,
                     series_color: Some(r.color),
                     measurements: false,
+                    controller: true,
                 };
                 write_plant(rec, meta, style, r.samples)?;
             }

@@ -36,6 +36,11 @@ const PINK: [u8; 3] = [227, 119, 194];
 const OLIVE: [u8; 3] = [188, 189, 34];
 const CYAN: [u8; 3] = [23, 190, 207];
 
+/// The series that a run without a path-following controller still has
+/// (`ros2 shadow`: the robot's commands and the twin's speed); the others are
+/// the controller's (errors, speed assignment, v_d, W).
+pub(crate) const PLANT_SERIES: [&str; 3] = ["control/v", "control/omega", "path_speed/speed"];
+
 /// Signals of every run, grouped like the paper's figures.
 pub(crate) const SERIES: &[Series] = &[
     // Fig. 4: path-following errors (eq. 17).

@@ -44,6 +44,16 @@ pub(crate) struct PlantStyle {
     pub series_color: Option<[u8; 3]>,
     /// Also write `measured` and `odometry`.
     pub measurements: bool,
+    /// Write the path-following controller's series too, not only
+    /// [`super::series::PLANT_SERIES`] (a shadow has no controller).
+    pub controller: bool,
+}
+
+impl PlantStyle {
+    /// Is the series at `path` (below the plots prefix) written?
+    fn writes(&self, path: &str) -> bool {
+        self.controller || super::series::PLANT_SERIES.contains(&path)
+    }
 }
 
 #[derive(Default)]
@@ -203,7 +213,7 @@ impl PlantWriter {
                     .with_radii([0.008]),
             )?;
         }
-        for s in SERIES {
+        for s in SERIES.iter().filter(|s| style.writes(s.path)) {
             log_series_style(rec, &style, s.path, s.name, s.color)?;
         }
         Ok(Self::empty(style, pose_rate_hz))
@@ -348,7 +358,11 @@ impl PlantWriter {
         if self.scalar_times.len() > 0 {
             let times = self.scalar_times.take();
             for (buf, series) in self.scalars.iter_mut().zip(SERIES) {
-                send_scalars(rec, &format!("{plots}/{}", series.path), &times, buf)?;
+                if self.style.writes(series.path) {
+                    send_scalars(rec, &format!("{plots}/{}", series.path), &times, buf)?;
+                } else {
+                    buf.clear();
+                }
             }
         }
         if self.wheel_times.len() > 0 {

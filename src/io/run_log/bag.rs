@@ -58,18 +58,38 @@ pub fn mcap_file(path: &Path) -> Result<PathBuf, LogError> {
     }
 }
 
-fn topics(path: &Path, bytes: &[u8]) -> Result<BTreeMap<String, Topic>, LogError> {
-    let stream = mcap::MessageStream::new(bytes)
-        .map_err(|e| LogError::new(path, "<file>", format!("not a readable MCAP file: {e}")))?;
+/// The bag's topics, and a warning if it ends without its footer (a live
+/// session killed: `ros2 shadow --bag`), read up to its last whole record.
+fn topics(
+    path: &Path,
+    bytes: &[u8],
+) -> Result<(BTreeMap<String, Topic>, Option<String>), LogError> {
+    let footerless = !bytes.ends_with(mcap::MAGIC);
+    let stream =
+        mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(|e| LogError::new(path, "<file>", format!("not a readable MCAP file: {e}")))?;
     let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
+    let mut cut = None;
     for (n, m) in stream.enumerate() {
-        let m = m.map_err(|e| {
-            LogError::new(
-                path,
-                format!("record of message {}", n + 1),
-                format!("corrupt MCAP: {e}"),
-            )
-        })?;
+        let m = match m {
+            Ok(m) => m,
+            // The tail of a killed writer: keep what came before it.
+            Err(e) if footerless => {
+                cut = Some(format!(
+                    "{}: the bag ends without its footer (its writer was stopped \
+                     before closing it: {e}); read the {n} messages before the cut",
+                    path.display()
+                ));
+                break;
+            }
+            Err(e) => {
+                return Err(LogError::new(
+                    path,
+                    format!("record of message {}", n + 1),
+                    format!("corrupt MCAP: {e}"),
+                ));
+            }
+        };
         let ch = &m.channel;
         let t = topics.entry(ch.topic.clone()).or_insert_with(|| Topic {
             schema: ch
@@ -81,7 +101,15 @@ fn topics(path: &Path, bytes: &[u8]) -> Result<BTreeMap<String, Topic>, LogError
         });
         t.messages.push((m.log_time, m.data.into_owned()));
     }
-    Ok(topics)
+    if footerless && cut.is_none() {
+        cut = Some(format!(
+            "{}: the bag ends without its footer (its writer was stopped before \
+             closing it); read its {} messages",
+            path.display(),
+            topics.values().map(|t| t.messages.len()).sum::<usize>()
+        ));
+    }
+    Ok((topics, cut))
 }
 
 /// The bag's topics and their types, for messages.
@@ -301,7 +329,7 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
     let file = mcap_file(path)?;
     let bytes = std::fs::read(&file)
         .map_err(|e| LogError::new(&file, "<file>", format!("cannot read the bag: {e}")))?;
-    let topics = topics(&file, &bytes)?;
+    let (topics, cut) = topics(&file, &bytes)?;
     let pose_wanted = spec.pose_topic.as_deref();
     let (pose_name, pose_topic) =
         choose(&file, &topics, pose_wanted, &POSE_TYPES, TopicRole::Poses)?;
@@ -343,7 +371,7 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
     } else {
         (Some(commands), None)
     };
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> = cut.into_iter().collect();
     if let Some(i) = off.first {
         warnings.push(format!(
             "{}: {} of {} orientations on {pose_name} are not unit quaternions \

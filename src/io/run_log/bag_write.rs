@@ -2,8 +2,15 @@
 //! writes them: profile `ros2`, one `ros2msg` schema per message type (the
 //! `.msg` text, then each type it uses after a line of 80 `=` and
 //! `MSG: pkg/Type`), channels in `cdr` with their `offered_qos_profiles`,
-//! payloads from [`super::cdr_encode`]. Written under a temporary name,
-//! synced and renamed when finished ([`crate::io::atomic_file::Staged`]).
+//! payloads from [`super::cdr_encode`]. A bag of a finished run is written
+//! under a temporary name, synced and renamed when finished
+//! ([`crate::io::atomic_file::Staged`]). A live session's bag
+//! ([`BagWriter::create_streaming`]) is written under its final name in whole
+//! chunks, each written at once when [`BagWriter::flush`]ed: killed (SIGKILL,
+//! a power cut), it ends at its last whole chunk, without summary and footer,
+//! and readers that read an MCAP front to back (garcia-twin's `replay`, the
+//! `mcap` Python reader's non-seeking reader, `mcap recover`) take every
+//! message up to there; [`super::bag`] says so in a warning.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -141,7 +148,10 @@ const OFFERED_QOS: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durabil
 /// [`BagWriter::finish`] it; dropped unfinished, its temporary file goes.
 pub struct BagWriter {
     mcap: Option<mcap::Writer<BufWriter<File>>>,
-    staged: Staged,
+    /// The temporary file, renamed into place when finished; None when
+    /// streaming under the final name.
+    staged: Option<Staged>,
+    target: std::path::PathBuf,
     /// Channel id of each topic.
     channels: BTreeMap<String, u16>,
     sequence: u32,
@@ -151,17 +161,32 @@ impl BagWriter {
     /// Start a bag at `target` (written at a temporary name until finished).
     pub fn create(target: &Path) -> anyhow::Result<Self> {
         let staged = Staged::new(target)?;
-        let f = File::create(staged.temp_path())
-            .with_context(|| format!("cannot create {}", staged.temp_path().display()))?;
+        let temp = staged.temp_path().to_path_buf();
+        Self::open(target, &temp, Some(staged))
+    }
+
+    /// Start a live session's bag at `target`, under its final name: each
+    /// [`BagWriter::flush`] writes a whole chunk, so that a killed session
+    /// leaves a bag readable to its last flush (see the module doc).
+    pub fn create_streaming(target: &Path) -> anyhow::Result<Self> {
+        Self::open(target, target, None)
+    }
+
+    fn open(target: &Path, file: &Path, staged: Option<Staged>) -> anyhow::Result<Self> {
+        let f = File::create(file).with_context(|| format!("cannot create {}", file.display()))?;
+        // No seeking: a chunk is built in memory and written whole, so that
+        // the file never holds a chunk with a placeholder length.
         let mcap = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("garcia-twin ", env!("CARGO_PKG_VERSION")))
             .compression(None)
+            .disable_seeking(true)
             .create(BufWriter::new(f))
             .with_context(|| format!("cannot write the bag {}", target.display()))?;
         Ok(Self {
             mcap: Some(mcap),
             staged,
+            target: target.to_path_buf(),
             channels: BTreeMap::new(),
             sequence: 0,
         })
@@ -201,7 +226,7 @@ impl BagWriter {
             log_time: log_time_ns,
             publish_time: log_time_ns,
         };
-        let target = self.staged.target().display().to_string();
+        let target = self.target.display().to_string();
         self.mcap()
             .write_to_known_channel(&header, cdr)
             .with_context(|| format!("cannot write the bag {target}"))
@@ -209,12 +234,15 @@ impl BagWriter {
 
     /// Write out the chunk in progress (a live session flushes now and then).
     pub fn flush(&mut self) -> anyhow::Result<()> {
-        Ok(self.mcap().flush()?)
+        let target = self.target.display().to_string();
+        self.mcap()
+            .flush()
+            .with_context(|| format!("cannot write the bag {target}"))
     }
 
     /// Write the summary and footer, sync, and rename into place.
     pub fn finish(mut self) -> anyhow::Result<()> {
-        let target = self.staged.target().display().to_string();
+        let target = self.target.display().to_string();
         let err = || format!("cannot write the bag {target}");
         let mut m = self.mcap.take().expect("finished once");
         m.finish().with_context(err)?;
@@ -224,7 +252,10 @@ impl BagWriter {
             .map_err(|e| e.into_error())
             .with_context(err)?;
         f.sync_all().with_context(err)?;
-        self.staged.commit()
+        match self.staged.take() {
+            Some(s) => s.commit(),
+            None => Ok(()),
+        }
     }
 }
 
