@@ -3,8 +3,8 @@
 Run by test_ros2_shadow.py inside a private network namespace (`unshare -n`); like ros2_peer.py it refuses
 to start DDS unless `lo` is the only interface. It starts the shadow (the command after `--`), waits until
 the shadow's `twin/odom` arrives (discovery done, bounded), then publishes a `run --log` CSV's commands on
-`cmd_vel` (Twist) and its measured poses on `mocap/pose` (PoseStamped, stamped with the wall clock as a
-robot's driver stamps them) at the log's times, records `twin/divergence`, and stops the shadow with
+`cmd_vel` (Twist, or TwistStamped with --stamped) and its measured poses on `mocap/pose` (PoseStamped,
+or nav_msgs/Odometry on `odom` with --odom; stamped with the wall clock as a robot's driver stamps them) at the log's times, records `twin/divergence`, and stops the shadow with
 SIGTERM (or SIGKILL with --kill). It prints one JSON object on stdout.
 
     python shadow_peer.py --log run.csv --seconds 12 -- garcia-twin ros2 shadow --duration 60
@@ -46,6 +46,8 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=12.0, help="replay this much of the log")
     ap.add_argument("--listen-seconds", type=float, default=1.5, help="listen this long after the replay")
     ap.add_argument("--kill", action="store_true", help="stop the shadow with SIGKILL instead of SIGTERM")
+    ap.add_argument("--stamped", action="store_true", help="send the commands as geometry_msgs/TwistStamped")
+    ap.add_argument("--odom", action="store_true", help="send the poses as nav_msgs/Odometry on `odom`")
     ap.add_argument("twin", nargs=argparse.REMAINDER)
     a = ap.parse_args()
     if refused():
@@ -67,8 +69,10 @@ def run(a, twin_cmd, rows) -> int:
     blocking = 100_000_000  # 0.1 s [ns]
     writer = Qos(Policy.Reliability.Reliable(max_blocking_time=blocking), Policy.History.KeepLast(10), xcdr1)
     reader = Qos(Policy.Reliability.Reliable(max_blocking_time=blocking), Policy.History.KeepLast(1000))
-    cmd = DataWriter(dp, Topic(dp, "rt/cmd_vel", T["Twist"]), qos=writer)
-    pose = DataWriter(dp, Topic(dp, "rt/mocap/pose", T["PoseStamped"]), qos=writer)
+    cmd_t = T["TwistStamped"] if a.stamped else T["Twist"]
+    pose_t = ("rt/odom", T["Odometry"]) if a.odom else ("rt/mocap/pose", T["PoseStamped"])
+    cmd = DataWriter(dp, Topic(dp, "rt/cmd_vel", cmd_t), qos=writer)
+    pose = DataWriter(dp, Topic(dp, pose_t[0], pose_t[1]), qos=writer)
     odom_r = DataReader(dp, Topic(dp, "rt/twin/odom", T["Odometry"]), qos=reader)
     div_r = DataReader(dp, Topic(dp, "rt/twin/divergence", divergence_type(T)), qos=reader)
     twin = subprocess.Popen(twin_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -76,7 +80,7 @@ def run(a, twin_cmd, rows) -> int:
     try:
         if wait_for(odom_r, twin, out, 20.0):
             time.sleep(0.5)  # the shadow's readers have matched our writers by now (SEDP both ways)
-            replay(T, rows, cmd, pose, div_r, out)
+            replay(a, T, rows, (cmd, pose), div_r, out)
             t_end = time.monotonic() + a.listen_seconds
             while time.monotonic() < t_end:  # bounded
                 drain(div_r, out)
@@ -113,19 +117,28 @@ def drain(div_r, out):
                                   "z": d.vector.z})
 
 
-def replay(T, rows, cmd, pose, div_r, out):
-    """Each row at its log time: its command on cmd_vel, its pose on mocap/pose stamped now."""
+def replay(a, T, rows, writers, div_r, out):
+    """Each row at its log time: its command on cmd_vel, its pose on mocap/pose (or odom) stamped now."""
+    cmd, pose = writers
     out["t0"] = t0 = time.monotonic()
     for r in rows:  # bounded by the log
         wait = t0 + r["t"] - time.monotonic()
         if wait > 0:
             time.sleep(wait)
-        cmd.write(T["Twist"](linear=T["Vector3"](r["v"], 0.0, 0.0), angular=T["Vector3"](0.0, 0.0, r["omega"])))
         ns = time.time_ns()
-        half = 0.5 * r["psi"]
         stamp = T["Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-        msg = T["PoseStamped"](header=T["Header"](stamp=stamp, frame_id="world"),
-                               pose=pose_of(T, r["x"], r["y"], math.sin(half), math.cos(half)))
+        tw = T["Twist"](linear=T["Vector3"](r["v"], 0.0, 0.0), angular=T["Vector3"](0.0, 0.0, r["omega"]))
+        cmd.write(T["TwistStamped"](header=T["Header"](stamp=stamp, frame_id="base_link"), twist=tw)
+                  if a.stamped else tw)
+        half = 0.5 * r["psi"]
+        p = pose_of(T, r["x"], r["y"], math.sin(half), math.cos(half))
+        if a.odom:
+            O = T["Odometry"].__annotations__
+            cov = [0.0] * 36
+            msg = T["Odometry"](header=T["Header"](stamp=stamp, frame_id="odom"), child_frame_id="base_link",
+                                pose=O["pose"](pose=p, covariance=cov), twist=O["twist"](twist=tw, covariance=cov))
+        else:
+            msg = T["PoseStamped"](header=T["Header"](stamp=stamp, frame_id="world"), pose=p)
         pose.write(msg)
         drain(div_r, out)
     out["replayed"] = len(rows)

@@ -41,11 +41,12 @@ def logs(tmp_path_factory):
     return out
 
 
-def shadow(log, *shadow_args, kill=False):
+def shadow(log, *shadow_args, kill=False, peer_args=()):
     """The peer replaying `log` to a shadow, both in a fresh network namespace; the peer's JSON report."""
     private_netns_or_skip()
     cmd = ["unshare", "-n", "sh", "-c", NETNS, "sh", sys.executable, str(PEER), "--log", str(log),
-           "--seconds", str(SECONDS), *(["--kill"] if kill else []), "--", str(cli_binary()), "ros2", "shadow",
+           "--seconds", str(SECONDS), *(["--kill"] if kill else []), *peer_args, "--", str(cli_binary()), "ros2",
+           "shadow",
            "--duration", "90", "--threshold-m", str(THRESHOLD_M), "--threshold-rad", str(THRESHOLD_RAD),
            *shadow_args]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
@@ -78,6 +79,31 @@ def test_the_clean_log_raises_none(logs):
     assert rep["windows"] >= SECONDS - 2 and rep["commands"] > 100 * SECONDS and rep["poses"] > 100 * SECONDS
     assert rep["alarms"] == 0 and alarms(r) == [], r["divergence"]
     assert "divergence alarm" not in r["twin_stderr"]
+
+
+@pytest.mark.parametrize("stamped, odom", [(True, False), (False, True), (True, True)])
+def test_twiststamped_commands_and_odometry_poses(logs, stamped, odom):
+    """Nav2's TwistStamped and a robot's nav_msgs/Odometry as the measured pose: every message is taken,
+    the small wheel still raises the alarm within 5 s, and the bag records the poses on the topic they came
+    on, as that type."""
+    pytest.importorskip("mcap")
+    from mcap.reader import make_reader
+
+    bag = logs["dir"] / f"typed-{stamped}-{odom}.mcap"
+    peer = [*(["--stamped"] if stamped else []), *(["--odom"] if odom else [])]
+    args = [*(["--stamped"] if stamped else []), *(["--pose-topic", "odom"] if odom else [])]
+    r = shadow(logs["small"], "--json", "--bag", str(bag), *args, peer_args=peer)
+    assert r["twin_rc"] == 0, r["twin_stderr"]
+    rep = json.loads(r["twin_stdout"].strip().splitlines()[-1])
+    assert rep["commands"] > 100 * (SECONDS - 1) and rep["bad_commands"] == 0, rep
+    assert rep["poses"] > 100 * (SECONDS - 1) and rep["bad_poses"] == 0, rep
+    first = alarms(r)
+    assert first and first[0]["rx"] < 5.0 and sum(d["y"] for d in r["divergence"]) > 0, r["divergence"]
+    with open(bag, "rb") as f:
+        s = make_reader(f).get_summary()
+    types = {c.topic: s.schemas[c.schema_id].name for c in s.channels.values()}
+    want = ("/odom", "nav_msgs/msg/Odometry") if odom else ("/mocap/pose", "geometry_msgs/msg/PoseStamped")
+    assert types.get(want[0]) == want[1] and types["/cmd_vel"] == "geometry_msgs/msg/Twist", types
 
 
 def read_footerless(path):

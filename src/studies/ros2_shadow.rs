@@ -13,7 +13,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use crate::io::ros2::msg::{Header, Time, Vector3};
-use crate::io::ros2::shadow_node::{ShadowBridge, ShadowBridgeConfig, Vector3Stamped};
+use crate::io::ros2::shadow_node::{
+    MeasuredPose, ShadowBridge, ShadowBridgeConfig, Vector3Stamped,
+};
 use crate::io::ros2::{Frames, WORLD_FRAME};
 use crate::io::run_log::bag_write::{BagWriter, VECTOR3_STAMPED};
 use crate::io::run_log::cdr::{ODOMETRY, POSE_STAMPED, TWIST};
@@ -79,6 +81,8 @@ struct Session<'a> {
     last_warn: Option<f64>,
     unwarned: u64,
     frames: Frames,
+    /// The bag's topic of the measured poses (the subscribed one, absolute).
+    pose_topic: String,
 }
 
 /// Nanoseconds since the Unix epoch.
@@ -91,6 +95,14 @@ fn wall_ns() -> i64 {
 /// Seconds of a stamp.
 fn seconds(t: Time) -> f64 {
     f64::from(t.sec) + f64::from(t.nanosec) * 1e-9
+}
+
+/// The absolute name of `topic` under `namespace` (as DDS resolves it).
+fn bag_topic(namespace: &str, topic: &str) -> String {
+    if topic.starts_with('/') {
+        return topic.to_string();
+    }
+    format!("{}/{topic}", namespace.trim_end_matches('/'))
 }
 
 /// Run the shadow until `opts.duration` has passed or `stop` is set.
@@ -130,6 +142,7 @@ pub fn run(
         frames: Frames {
             prefix: opts.bridge.namespace.trim_start_matches('/').to_string(),
         },
+        pose_topic: bag_topic(&opts.bridge.namespace, &opts.bridge.pose_topic),
     };
     let mut rep = ShadowReport::default();
     let wall0 = Instant::now();
@@ -195,7 +208,7 @@ impl Session<'_> {
         cfg: ShadowConfig,
     ) -> anyhow::Result<()> {
         for m in self.bridge.take_poses(MAX_PER_PERIOD) {
-            let Ok(m) = m else {
+            let Ok(MeasuredPose { pose: m, twist }) = m else {
                 rep.bad_poses += 1;
                 continue;
             };
@@ -214,8 +227,25 @@ impl Session<'_> {
             rep.poses += 1;
             if let Some(b) = &mut self.bag {
                 let ns = (stamp * 1e9).round() as i64;
-                let data = enc::pose_stamped(ns, &m.header.frame_id, pose);
-                b.write("/mocap/pose", POSE_STAMPED, wall_ns().max(0) as u64, &data)?;
+                let (topic, log) = (&self.pose_topic, wall_ns().max(0) as u64);
+                match twist {
+                    None => {
+                        let data = enc::pose_stamped(ns, &m.header.frame_id, pose);
+                        b.write(topic, POSE_STAMPED, log, &data)?;
+                    }
+                    Some([v, omega]) => {
+                        let fields = enc::OdometryFields {
+                            child: &self.frames.name(crate::io::ros2::BASE_FRAME),
+                            pose,
+                            v,
+                            omega,
+                            pose_covariance: crate::io::ros2::ODOM_POSE_COVARIANCE,
+                            twist_covariance: crate::io::ros2::ODOM_TWIST_COVARIANCE,
+                        };
+                        let data = enc::odometry(ns, &m.header.frame_id, &fields);
+                        b.write(topic, ODOMETRY, log, &data)?;
+                    }
+                }
             }
             if let Some(d) = shadow.measured(stamp, pose) {
                 self.divergence(&d, rep, cfg, shadow)?;

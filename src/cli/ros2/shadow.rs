@@ -24,10 +24,13 @@ pub struct Ros2ShadowArgs {
     /// DDS domain id, 0 to 232 [default: ROS_DOMAIN_ID, else 0].
     #[arg(long, value_name = "ID")]
     pub domain: Option<String>,
-    /// The robot's command topic (geometry_msgs/Twist).
+    /// The robot's command topic (geometry_msgs/Twist, or TwistStamped with --stamped).
     #[arg(long, value_name = "TOPIC", default_value = "cmd_vel")]
     pub cmd_topic: String,
-    /// The robot's measured pose topic (geometry_msgs/PoseStamped).
+    /// The robot's commands are geometry_msgs/TwistStamped (Jazzy's Nav2 default).
+    #[arg(long)]
+    pub stamped: bool,
+    /// The robot's measured pose topic: `odom` (nav_msgs/Odometry) or any other name (geometry_msgs/PoseStamped).
     #[arg(long, value_name = "TOPIC", default_value = "mocap/pose")]
     pub pose_topic: String,
     /// Re-anchor at the measured pose every this many seconds: the divergence's horizon [s].
@@ -70,6 +73,9 @@ fn options(a: &Ros2ShadowArgs) -> anyhow::Result<ShadowOptions> {
             namespace: namespace(a.namespace.as_deref().unwrap_or(""))?,
             cmd_topic: a.cmd_topic.clone(),
             pose_topic: a.pose_topic.clone(),
+            stamped: a.stamped,
+            // The rule of `ros2 control`: a topic named `odom` is odometry.
+            odometry: a.pose_topic.rsplit('/').next() == Some("odom"),
         },
         shadow: ShadowConfig {
             window: f.positive("--window", a.window)?,
