@@ -1,6 +1,7 @@
 """Benchmark of `garcia-twin ros2 sim` against a Cyclone DDS peer (issue 24's speed targets).
 
     python python/bench_ros2.py [--binary target/release/garcia-twin] [--robots 8] [--seconds 10]
+    python python/bench_ros2.py --soak 600
 
 It enters a private network namespace of its own first (`unshare -n`, loopback with multicast), so no DDS
 packet reaches another interface, and refuses to start DDS if it sees any interface but `lo`. It prints:
@@ -11,6 +12,12 @@ packet reaches another interface, and refuses to start DDS if it sees any interf
   of the peer's receive times;
 - CPU of the twin per real-time robot (utime + stime from /proc over the wall time), with 1 and with
   --robots robots in one process, and the late periods the twin reports.
+
+With `--soak S` it runs only the soak instead: one real-time robot driven by cmd_vel (0.2 m/s, 0.5 rad/s)
+at 20 Hz for S seconds (issue 24: 600). It prints the real-time factor (simulated over wall time, from the
+twin's own report at the end, and the odom rate per minute against the 50 Hz it should publish at) and the
+twin's resident memory (VmRSS) after a 30 s warm-up and at the end, sampled every 10 s, with the
+machine's load average (the figures depend on it: 2 cores shared).
 """
 
 import argparse
@@ -132,11 +139,54 @@ def cpu(a, n):
     return dict(robots=n, core_fraction=(c1 - c0) / (t1 - t0), late_periods=int(late))
 
 
+def rss_kib(pid):
+    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def soak(a, dp, T):
+    """One real-time robot commanded at 20 Hz for a.soak s: RTF, odom rate per minute, RSS over time."""
+    p = start_twin(a, [])
+    w, r = endpoints(dp, T, "")
+    vec = T["Vector3"]
+    cmd = T["Twist"](linear=vec(0.2, 0.0, 0.0), angular=vec(0.0, 0.0, 0.5))
+    rss, minutes, load0 = [], [], os.getloadavg()
+    try:
+        assert wait_ready(w, r), "the twin's odom never came"
+        t0 = time.monotonic()
+        next_cmd, next_rss, minute = t0, t0 + 30.0, (t0, 0)
+        while time.monotonic() - t0 < a.soak:  # bounded by the soak's length
+            now = time.monotonic()
+            if now >= next_cmd:
+                w.write(cmd)
+                next_cmd += 0.05
+            if now >= next_rss:
+                rss.append((now - t0, rss_kib(p.pid)))
+                next_rss += 10.0
+            minute = (minute[0], minute[1] + len(r.take(N=1000)))
+            if now - minute[0] >= 60.0:
+                minutes.append(minute[1] / (now - minute[0]))
+                minute = (now, 0)
+            time.sleep(0.005)
+        rss.append((time.monotonic() - t0, rss_kib(p.pid)))
+    finally:
+        out, _ = stop_twin(p)
+    # "ros2 sim: 612.34 s simulated in 612.40 s, 3 late periods"
+    words = out.split("ros2 sim: ")[-1].split()
+    sim_s, wall_s = float(words[0]), float(words[4])
+    return dict(seconds=a.soak, sim_s=sim_s, wall_s=wall_s, rtf=sim_s / wall_s, odom_hz_per_minute=minutes,
+                rss_kib_after_30s=rss[0][1], rss_kib_end=rss[-1][1], rss_kib_max=max(v for _, v in rss),
+                load_start=load0, load_end=os.getloadavg(), report=out.strip())
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--binary", default=str(ROOT / "target" / "release" / "garcia-twin"))
     ap.add_argument("--robots", type=int, default=8)
     ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--soak", type=float, default=0.0, metavar="S", help="run only the soak, this long [s]")
     ap.add_argument("--in-netns", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if not a.in_netns:
@@ -149,6 +199,16 @@ def main():
 
     T = ros2_peer.types()
     dp = DomainParticipant(0)
+    if a.soak > 0:
+        res = soak(a, dp, T)
+        m = res["odom_hz_per_minute"] or [float("nan")]
+        print(f"soak {a.soak:.0f} s: RTF {res['rtf']:.5f} ({res['sim_s']:.2f} s simulated in {res['wall_s']:.2f} s), "
+              f"odom per minute {min(m):.2f} to {max(m):.2f} Hz (50 Hz due); RSS {res['rss_kib_after_30s']} KiB "
+              f"after 30 s, {res['rss_kib_end']} KiB at the end (max {res['rss_kib_max']}); load "
+              f"{res['load_start'][0]:.2f} -> {res['load_end'][0]:.2f}")
+        print(json.dumps(res))
+        return 0
+    print(f"load average at the start: {os.getloadavg()}")
     lat = latency(a, dp, T)
     jit = jitter(a, dp, T)
     one, many = cpu(a, 1), cpu(a, a.robots)
