@@ -62,29 +62,135 @@ fn run_bag_holds_the_run_logs_series() {
     );
 }
 
-/// `replay` of the twin's own bag, from rest as the run started: the whole
-/// log replays to within a micrometre, and 1 s windows within 0.1 mm rms.
+/// `replay` of the twin's own bag, with no flag but the pose topic: the bag
+/// says the run started at rest (its metadata record, as `run --log`'s
+/// `# start = rest`), so the whole log replays to within a micrometre, and
+/// 1 s windows within 0.1 mm rms; and `replay` of the CSV log of the same
+/// run gives the same windows.
 #[test]
 fn replay_of_the_twins_own_bag_is_exact() {
     let dir = scratch("run-bag-replay");
-    let bag = dir.join("run.mcap");
+    let (bag, csv) = (dir.join("run.mcap"), dir.join("run.csv"));
     output_ok(
         bin()
             .args(["run", "--no-record", "--duration", "20", "--bag"])
-            .arg(&bag),
-    );
-    let v = json_of(
-        bin()
-            .arg("replay")
             .arg(&bag)
-            .args(["--pose-topic", "/mocap/pose", "--start", "rest"])
-            .args(["--no-record", "--json", "--horizons", "1"]),
+            .arg("--log")
+            .arg(&csv),
     );
+    let replay = |log: &std::path::Path, extra: &[&str]| {
+        json_of(bin().arg("replay").arg(log).args(extra).args([
+            "--no-record",
+            "--json",
+            "--horizons",
+            "1,5",
+        ]))
+    };
+    let start = Log::read(&bag, &spec("/mocap/pose")).unwrap().start;
+    assert_eq!(start, garcia_twin::io::run_log::LogStart::Rest);
+    let v = replay(&bag, &["--pose-topic", "/mocap/pose"]);
     let twin = &v["twin"];
     let max = twin["max_position_m"].as_f64().unwrap();
     assert!(max < 1e-6, "whole-log max position error {max} m: {v}");
     let h = twin["horizons"][0]["rms_position_m"].as_f64().unwrap();
     assert!(h < 1e-4, "1 s windows: rms {h} m");
+    let c = replay(&csv, &[]);
+    for i in 0..2 {
+        let (b, c) = (&v["twin"]["horizons"][i], &c["twin"]["horizons"][i]);
+        assert_eq!(b["windows"], c["windows"]);
+        for k in ["rms_position_m", "max_position_m", "rms_heading_rad"] {
+            let (x, y) = (b[k].as_f64().unwrap(), c[k].as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-9 + 1e-6 * y.abs(),
+                "{k} at horizon {i}: bag {x}, CSV {y}"
+            );
+        }
+    }
+}
+
+/// Every pose message of a bag: (topic, log time, header stamp \[ns\], [x, y, ψ]).
+fn read_bag_messages(path: &std::path::Path) -> Vec<(String, u64, i64, [f64; 3])> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.topic.ends_with("/pose"))
+        .map(|m| {
+            let p = garcia_twin::io::run_log::cdr::pose_stamped(&m.data).unwrap();
+            let q = [p.pose.x, p.pose.y, p.pose.psi];
+            (m.channel.topic.clone(), m.log_time, p.stamp_ns, q)
+        })
+        .collect()
+}
+
+/// A sensor 25 ms late (3 periods of the 120 Hz sensor and controller):
+/// each `/mocap/pose` is logged when the controller used it and stamped
+/// when it was taken, 25 ms earlier, and it is the true pose of that
+/// instant (the sensor is noise-free: the oracle is `/ground_truth/pose`,
+/// logged at every update). `replay` of the bag (its stamps at the sample
+/// instants, no latency to add) and of the CSV log (rows at the updates,
+/// with the scenario's latency) give the same windows.
+#[test]
+fn run_bag_stamps_mocap_at_capture() {
+    let dir = scratch("run-bag-latency");
+    let text = paper_text().replace(
+        "[sensor]\nrate_hz = 120.0",
+        "[sensor]\nrate_hz = 120.0\nlatency = 0.025",
+    );
+    assert!(text.contains("latency = 0.025"));
+    let sc = dir.join("late.toml");
+    std::fs::write(&sc, text).unwrap();
+    let (bag, csv) = (dir.join("late.mcap"), dir.join("late.csv"));
+    output_ok(
+        bin()
+            .arg("run")
+            .arg(&sc)
+            .args(["--no-record", "--duration", "10", "--bag"])
+            .arg(&bag)
+            .arg("--log")
+            .arg(&csv),
+    );
+    let msgs = read_bag_messages(&bag);
+    let truth: std::collections::BTreeMap<i64, [f64; 3]> = msgs
+        .iter()
+        .filter(|m| m.0 == "/ground_truth/pose")
+        .map(|m| (m.2, m.3))
+        .collect();
+    let mocap: Vec<_> = msgs.iter().filter(|m| m.0 == "/mocap/pose").collect();
+    // The first 25 ms report the rest pose of t = 0 once: 1201 updates, 3 fewer measurements.
+    assert_eq!((truth.len(), mocap.len()), (1201, 1198));
+    for (_, log_ns, stamp_ns, pose) in mocap.iter().skip(1) {
+        assert_eq!(
+            *log_ns as i64 - stamp_ns,
+            25_000_000,
+            "log {log_ns}, stamp {stamp_ns}"
+        );
+        let t = truth[stamp_ns];
+        assert!(
+            (0..3).all(|i| (pose[i] - t[i]).abs() < 1e-12),
+            "{pose:?} vs truth {t:?}"
+        );
+    }
+    let replay = |log: &std::path::Path, extra: &[&str]| {
+        json_of(bin().arg("replay").arg(log).args(extra).args([
+            "--no-record",
+            "--json",
+            "--horizons",
+            "1",
+        ]))
+    };
+    let b = replay(&bag, &["--pose-topic", "/mocap/pose"]);
+    let sc_s = sc.display().to_string();
+    let c = replay(&csv, &["--scenario", &sc_s]);
+    let (hb, hc) = (&b["twin"]["horizons"][0], &c["twin"]["horizons"][0]);
+    let (x, y) = (
+        hb["rms_position_m"].as_f64().unwrap(),
+        hc["rms_position_m"].as_f64().unwrap(),
+    );
+    assert!(
+        x < 1e-4 && (x - y).abs() < 2e-5,
+        "1 s windows rms: bag {x} m, CSV {y} m\n{b}\n{c}"
+    );
 }
 
 /// SIGTERM mid-run: the run stops at a step boundary and the bag of what

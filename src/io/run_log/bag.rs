@@ -6,7 +6,10 @@
 //! `/cmd_vel`-style topic) or `std_msgs/msg/Float64MultiArray` (`[left, right]`
 //! wheel set-points). A topic given by name must exist and have one of these
 //! types; without a name, the only topic of a fitting type is taken. Header
-//! stamps are used over receive times when the message has a header.
+//! stamps are used over receive times when the message has a header. A bag
+//! garcia-twin wrote says in a metadata record how the robot was moving at
+//! its first pose (`start`, as a CSV log's `# start` line); a bag that ends
+//! without its footer (a live session killed) is read to its last whole record.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -110,6 +113,36 @@ fn topics(
         ));
     }
     Ok((topics, cut))
+}
+
+/// How the robot was moving at the bag's first pose, if the bag says
+/// (garcia-twin's metadata record, [`super::bag_write::METADATA_NAME`]).
+fn start_of(path: &Path, bytes: &[u8]) -> Result<Option<super::LogStart>, LogError> {
+    use super::bag_write::{METADATA_NAME, METADATA_START};
+    let Ok(records) = mcap::read::LinearReader::new_with_options(
+        bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    ) else {
+        return Ok(None);
+    };
+    // Top-level records only (chunks are not opened): one per chunk at most.
+    for r in records {
+        match r {
+            Ok(mcap::records::Record::Metadata(m)) if m.name == METADATA_NAME => {
+                let Some(v) = m.metadata.get(METADATA_START) else {
+                    continue;
+                };
+                let at = format!("metadata record {METADATA_NAME}, key {METADATA_START}");
+                return v
+                    .parse()
+                    .map(Some)
+                    .map_err(|e: String| LogError::new(path, at, e));
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    Ok(None)
 }
 
 /// The bag's topics and their types, for messages.
@@ -390,7 +423,7 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
         wheels,
         twist,
         ticks: None,
-        start: super::LogStart::Auto,
+        start: start_of(&file, &bytes)?.unwrap_or(super::LogStart::Auto),
         time_origin: t0 as f64 * 1e-9,
         warnings,
     };

@@ -232,6 +232,22 @@ impl BagWriter {
             .with_context(|| format!("cannot write the bag {target}"))
     }
 
+    /// A metadata record `name` holding `entries` (MCAP's `Metadata`; `ros2
+    /// bag` ignores names it does not know).
+    pub fn metadata(&mut self, name: &str, entries: &[(&str, &str)]) -> anyhow::Result<()> {
+        let target = self.target.display().to_string();
+        let m = mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
+        };
+        self.mcap()
+            .write_metadata(&m)
+            .with_context(|| format!("cannot write the bag {target}"))
+    }
+
     /// Write out the chunk in progress (a live session flushes now and then).
     pub fn flush(&mut self) -> anyhow::Result<()> {
         let target = self.target.display().to_string();
@@ -262,12 +278,50 @@ impl BagWriter {
 /// The joints of `joint_states`, `[left, right]` (the URDF's wheel joints).
 pub const WHEEL_JOINTS: [&str; 2] = ["left_wheel_joint", "right_wheel_joint"];
 
+/// The name of garcia-twin's metadata record in a bag.
+pub const METADATA_NAME: &str = "garcia_twin";
+/// Its key saying how the robot was moving at the bag's first pose
+/// (`rest`, `moving`, `auto`: the CSV log's `# start = …` line).
+pub const METADATA_START: &str = "start";
+
+/// When the measurements used at each controller update were taken: the
+/// sensor's last firing at or before the update, less its latency (the
+/// sensor reports the true pose of `delay` steps before it fires; before
+/// that much history the pose of step 0 stands in). \[ns\] per sample.
+fn capture_ns(
+    sc: &crate::sim::scenario::Scenario,
+    samples: &[crate::sim::trace::Sample],
+) -> anyhow::Result<Vec<i64>> {
+    let clock = sc.clock();
+    let ticker = crate::model::clock::Ticker::new(clock, sc.sensor.rate_hz)
+        .map_err(|e| anyhow!("sensor.rate_hz: {e}"))?;
+    let dt = clock.dt();
+    let delay = (sc.sensor.latency / dt).round() as u64;
+    // A firing is at most one sensor period (in steps) before any step.
+    let per = (1.0 / (sc.sensor.rate_hz * dt)).ceil() as u64 + 1;
+    Ok(samples
+        .iter()
+        .map(|s| {
+            let k = (s.t() / dt).round().max(0.0) as u64;
+            let fired = (k.saturating_sub(per)..=k)
+                .rev()
+                .find(|&j| ticker.fires(j))
+                .unwrap_or(0);
+            (fired.saturating_sub(delay) as f64 * dt * 1e9).round() as i64
+        })
+        .collect())
+}
+
 /// Write a scenario run as a bag (see docs/ros2.md): per controller update,
 /// `/cmd_vel` (the (v, ω) sent), `/odom` and `/tf` (the encoder odometry,
-/// odom → base_link), `/mocap/pose` (the pose sensor's measurement the
-/// controller used), `/ground_truth/pose`, and `/joint_states` (the twin's
-/// wheel speeds and their angles, integrated at the update rate). All
-/// stamped and logged at the update's simulated time, from 0.
+/// odom → base_link), `/ground_truth/pose`, and `/joint_states` (the twin's
+/// wheel speeds and their angles, integrated at the update rate), stamped
+/// and logged at the update's simulated time, from 0; `/mocap/pose`, the
+/// pose sensor's measurement the controller used, logged at the update and
+/// stamped when it was taken (the sensor's latency earlier, as a
+/// motion-capture driver and `ros2 sim` stamp it), once per measurement. A
+/// metadata record says the run started at rest, so that `replay` starts
+/// there as it does from `run --log`'s `# start = rest`.
 pub fn write_run(
     path: &Path,
     sc: &crate::sim::scenario::Scenario,
@@ -279,11 +333,17 @@ pub fn write_run(
         BASE_FRAME, ODOM_FRAME, ODOM_POSE_COVARIANCE, ODOM_TWIST_COVARIANCE, WORLD_FRAME,
     };
     let mut bag = BagWriter::create(path)?;
+    bag.metadata(
+        METADATA_NAME,
+        &[(METADATA_START, super::LogStart::Rest.name())],
+    )?;
     let rows = super::run_rows(sc, samples);
+    let taken = capture_ns(sc, samples)?;
+    let mut last_taken = None;
     let (r, b) = (sc.controller_wheel_radius, sc.controller_wheel_separation);
     let mut angle = [0.0; 2];
     let mut last_t = 0.0;
-    for (s, row) in samples.iter().zip(&rows) {
+    for ((s, row), &taken) in samples.iter().zip(&rows).zip(&taken) {
         let (ns, log) = (s.t_ns, s.t_ns.max(0) as u64);
         bag.write(
             "/cmd_vel",
@@ -320,12 +380,11 @@ pub fn write_run(
             log,
             &enc::tf(ns, ODOM_FRAME, BASE_FRAME, odom),
         )?;
-        bag.write(
-            "/mocap/pose",
-            POSE_STAMPED,
-            log,
-            &enc::pose_stamped(ns, WORLD_FRAME, s.measured),
-        )?;
+        if last_taken.is_none_or(|l| taken > l) {
+            let pose = enc::pose_stamped(taken, WORLD_FRAME, s.measured);
+            bag.write("/mocap/pose", POSE_STAMPED, log, &pose)?;
+            last_taken = Some(taken);
+        }
         bag.write(
             "/ground_truth/pose",
             POSE_STAMPED,
