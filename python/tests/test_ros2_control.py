@@ -61,6 +61,25 @@ def test_lockstep_on_sim_time_settles_as_run_does(run_settling):
     assert "0 zero commands" in r["control"]["stderr"], r["control"]["stderr"][-2000:]
 
 
+@pytest.mark.parametrize("pose_topic, stamped", [("ground_truth/pose", True), ("odom", False), ("odom", True)])
+def test_lockstep_with_odometry_or_twiststamped_settles_as_run_does(run_settling, pose_topic, stamped):
+    """The same loop with the controller on the sim's encoder odometry (`--pose-topic odom`,
+    nav_msgs/Odometry, taken from the scenario's initial pose) and with cmd_vel as TwistStamped (both
+    ends `--stamped`, as Jazzy's Nav2 and diff_drive_controller): every update happens, every command is
+    taken as the type asked, and it settles within 0.1 s of `run` (encoder odometry drifts little in 9 s)."""
+    st = ["--stamped"] if stamped else []
+    r = run_pair(["--sim-time", "--lockstep", "--rate", "120", *st],
+                 ["--sim-time", "--pose-topic", pose_topic, "--duration", str(DURATION), *st])
+    s = summary(r)
+    assert s["samples"] == round(DURATION * 120) + 1, s
+    assert s["settling_time_s"] is not None and abs(s["settling_time_s"] - run_settling) < 0.1, \
+        (s["settling_time_s"], run_settling)
+    assert "0 zero commands" in r["control"]["stderr"], r["control"]["stderr"][-2000:]
+    kind = "TwistStamped" if stamped else "Twist"
+    assert f"cmd_vel as geometry_msgs/{kind}," in r["sim"]["stdout"] + r["sim"]["stderr"], r["sim"]
+    assert f"pose from {pose_topic} ({'Odometry' if pose_topic == 'odom' else 'PoseStamped'})" in r["control"]["stderr"]
+
+
 def test_real_time_settles_within_a_tenth_of_a_second_of_run(run_settling):
     """On the wall clock: the sim at its 50 Hz, the controller at the scenario's 120 Hz; the path comes
     out latched, in the pose's frame, on the figure eight of eq. 33."""
