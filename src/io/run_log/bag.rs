@@ -6,7 +6,10 @@
 //! `/cmd_vel`-style topic) or `std_msgs/msg/Float64MultiArray` (`[left, right]`
 //! wheel set-points). A topic given by name must exist and have one of these
 //! types; without a name, the only topic of a fitting type is taken. Header
-//! stamps are used over receive times when the message has a header.
+//! stamps are used over receive times when the message has a header. A bag
+//! garcia-twin wrote says in a metadata record how the robot was moving at
+//! its first pose (`start`, as a CSV log's `# start` line); a bag that ends
+//! without its footer (a live session killed) is read to its last whole record.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -58,18 +61,38 @@ pub fn mcap_file(path: &Path) -> Result<PathBuf, LogError> {
     }
 }
 
-fn topics(path: &Path, bytes: &[u8]) -> Result<BTreeMap<String, Topic>, LogError> {
-    let stream = mcap::MessageStream::new(bytes)
-        .map_err(|e| LogError::new(path, "<file>", format!("not a readable MCAP file: {e}")))?;
+/// The bag's topics, and a warning if it ends without its footer (a live
+/// session killed: `ros2 shadow --bag`), read up to its last whole record.
+fn topics(
+    path: &Path,
+    bytes: &[u8],
+) -> Result<(BTreeMap<String, Topic>, Option<String>), LogError> {
+    let footerless = !bytes.ends_with(mcap::MAGIC);
+    let stream =
+        mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(|e| LogError::new(path, "<file>", format!("not a readable MCAP file: {e}")))?;
     let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
+    let mut cut = None;
     for (n, m) in stream.enumerate() {
-        let m = m.map_err(|e| {
-            LogError::new(
-                path,
-                format!("record of message {}", n + 1),
-                format!("corrupt MCAP: {e}"),
-            )
-        })?;
+        let m = match m {
+            Ok(m) => m,
+            // The tail of a killed writer: keep what came before it.
+            Err(e) if footerless => {
+                cut = Some(format!(
+                    "{}: the bag ends without its footer (its writer was stopped \
+                     before closing it: {e}); read the {n} messages before the cut",
+                    path.display()
+                ));
+                break;
+            }
+            Err(e) => {
+                return Err(LogError::new(
+                    path,
+                    format!("record of message {}", n + 1),
+                    format!("corrupt MCAP: {e}"),
+                ));
+            }
+        };
         let ch = &m.channel;
         let t = topics.entry(ch.topic.clone()).or_insert_with(|| Topic {
             schema: ch
@@ -81,7 +104,45 @@ fn topics(path: &Path, bytes: &[u8]) -> Result<BTreeMap<String, Topic>, LogError
         });
         t.messages.push((m.log_time, m.data.into_owned()));
     }
-    Ok(topics)
+    if footerless && cut.is_none() {
+        cut = Some(format!(
+            "{}: the bag ends without its footer (its writer was stopped before \
+             closing it); read its {} messages",
+            path.display(),
+            topics.values().map(|t| t.messages.len()).sum::<usize>()
+        ));
+    }
+    Ok((topics, cut))
+}
+
+/// How the robot was moving at the bag's first pose, if the bag says
+/// (garcia-twin's metadata record, [`super::bag_write::METADATA_NAME`]).
+fn start_of(path: &Path, bytes: &[u8]) -> Result<Option<super::LogStart>, LogError> {
+    use super::bag_write::{METADATA_NAME, METADATA_START};
+    let Ok(records) = mcap::read::LinearReader::new_with_options(
+        bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    ) else {
+        return Ok(None);
+    };
+    // Top-level records only (chunks are not opened): one per chunk at most.
+    for r in records {
+        match r {
+            Ok(mcap::records::Record::Metadata(m)) if m.name == METADATA_NAME => {
+                let Some(v) = m.metadata.get(METADATA_START) else {
+                    continue;
+                };
+                let at = format!("metadata record {METADATA_NAME}, key {METADATA_START}");
+                return v
+                    .parse()
+                    .map(Some)
+                    .map_err(|e: String| LogError::new(path, at, e));
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    Ok(None)
 }
 
 /// The bag's topics and their types, for messages.
@@ -301,7 +362,7 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
     let file = mcap_file(path)?;
     let bytes = std::fs::read(&file)
         .map_err(|e| LogError::new(&file, "<file>", format!("cannot read the bag: {e}")))?;
-    let topics = topics(&file, &bytes)?;
+    let (topics, cut) = topics(&file, &bytes)?;
     let pose_wanted = spec.pose_topic.as_deref();
     let (pose_name, pose_topic) =
         choose(&file, &topics, pose_wanted, &POSE_TYPES, TopicRole::Poses)?;
@@ -343,7 +404,7 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
     } else {
         (Some(commands), None)
     };
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> = cut.into_iter().collect();
     if let Some(i) = off.first {
         warnings.push(format!(
             "{}: {} of {} orientations on {pose_name} are not unit quaternions \
@@ -362,7 +423,7 @@ pub fn read(path: &Path, spec: &LogSpec) -> Result<Log, LogError> {
         wheels,
         twist,
         ticks: None,
-        start: super::LogStart::Auto,
+        start: start_of(&file, &bytes)?.unwrap_or(super::LogStart::Auto),
         time_origin: t0 as f64 * 1e-9,
         warnings,
     };

@@ -2,8 +2,15 @@
 //! writes them: profile `ros2`, one `ros2msg` schema per message type (the
 //! `.msg` text, then each type it uses after a line of 80 `=` and
 //! `MSG: pkg/Type`), channels in `cdr` with their `offered_qos_profiles`,
-//! payloads from [`super::cdr_encode`]. Written under a temporary name,
-//! synced and renamed when finished ([`crate::io::atomic_file::Staged`]).
+//! payloads from [`super::cdr_encode`]. A bag of a finished run is written
+//! under a temporary name, synced and renamed when finished
+//! ([`crate::io::atomic_file::Staged`]). A live session's bag
+//! ([`BagWriter::create_streaming`]) is written under its final name in whole
+//! chunks, each written at once when [`BagWriter::flush`]ed: killed (SIGKILL,
+//! a power cut), it ends at its last whole chunk, without summary and footer,
+//! and readers that read an MCAP front to back (garcia-twin's `replay`, the
+//! `mcap` Python reader's non-seeking reader, `mcap recover`) take every
+//! message up to there; [`super::bag`] says so in a warning.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -141,7 +148,10 @@ const OFFERED_QOS: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durabil
 /// [`BagWriter::finish`] it; dropped unfinished, its temporary file goes.
 pub struct BagWriter {
     mcap: Option<mcap::Writer<BufWriter<File>>>,
-    staged: Staged,
+    /// The temporary file, renamed into place when finished; None when
+    /// streaming under the final name.
+    staged: Option<Staged>,
+    target: std::path::PathBuf,
     /// Channel id of each topic.
     channels: BTreeMap<String, u16>,
     sequence: u32,
@@ -151,17 +161,32 @@ impl BagWriter {
     /// Start a bag at `target` (written at a temporary name until finished).
     pub fn create(target: &Path) -> anyhow::Result<Self> {
         let staged = Staged::new(target)?;
-        let f = File::create(staged.temp_path())
-            .with_context(|| format!("cannot create {}", staged.temp_path().display()))?;
+        let temp = staged.temp_path().to_path_buf();
+        Self::open(target, &temp, Some(staged))
+    }
+
+    /// Start a live session's bag at `target`, under its final name: each
+    /// [`BagWriter::flush`] writes a whole chunk, so that a killed session
+    /// leaves a bag readable to its last flush (see the module doc).
+    pub fn create_streaming(target: &Path) -> anyhow::Result<Self> {
+        Self::open(target, target, None)
+    }
+
+    fn open(target: &Path, file: &Path, staged: Option<Staged>) -> anyhow::Result<Self> {
+        let f = File::create(file).with_context(|| format!("cannot create {}", file.display()))?;
+        // No seeking: a chunk is built in memory and written whole, so that
+        // the file never holds a chunk with a placeholder length.
         let mcap = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("garcia-twin ", env!("CARGO_PKG_VERSION")))
             .compression(None)
+            .disable_seeking(true)
             .create(BufWriter::new(f))
             .with_context(|| format!("cannot write the bag {}", target.display()))?;
         Ok(Self {
             mcap: Some(mcap),
             staged,
+            target: target.to_path_buf(),
             channels: BTreeMap::new(),
             sequence: 0,
         })
@@ -201,20 +226,39 @@ impl BagWriter {
             log_time: log_time_ns,
             publish_time: log_time_ns,
         };
-        let target = self.staged.target().display().to_string();
+        let target = self.target.display().to_string();
         self.mcap()
             .write_to_known_channel(&header, cdr)
             .with_context(|| format!("cannot write the bag {target}"))
     }
 
+    /// A metadata record `name` holding `entries` (MCAP's `Metadata`; `ros2
+    /// bag` ignores names it does not know).
+    pub fn metadata(&mut self, name: &str, entries: &[(&str, &str)]) -> anyhow::Result<()> {
+        let target = self.target.display().to_string();
+        let m = mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
+        };
+        self.mcap()
+            .write_metadata(&m)
+            .with_context(|| format!("cannot write the bag {target}"))
+    }
+
     /// Write out the chunk in progress (a live session flushes now and then).
     pub fn flush(&mut self) -> anyhow::Result<()> {
-        Ok(self.mcap().flush()?)
+        let target = self.target.display().to_string();
+        self.mcap()
+            .flush()
+            .with_context(|| format!("cannot write the bag {target}"))
     }
 
     /// Write the summary and footer, sync, and rename into place.
     pub fn finish(mut self) -> anyhow::Result<()> {
-        let target = self.staged.target().display().to_string();
+        let target = self.target.display().to_string();
         let err = || format!("cannot write the bag {target}");
         let mut m = self.mcap.take().expect("finished once");
         m.finish().with_context(err)?;
@@ -224,19 +268,60 @@ impl BagWriter {
             .map_err(|e| e.into_error())
             .with_context(err)?;
         f.sync_all().with_context(err)?;
-        self.staged.commit()
+        match self.staged.take() {
+            Some(s) => s.commit(),
+            None => Ok(()),
+        }
     }
 }
 
 /// The joints of `joint_states`, `[left, right]` (the URDF's wheel joints).
 pub const WHEEL_JOINTS: [&str; 2] = ["left_wheel_joint", "right_wheel_joint"];
 
+/// The name of garcia-twin's metadata record in a bag.
+pub const METADATA_NAME: &str = "garcia_twin";
+/// Its key saying how the robot was moving at the bag's first pose
+/// (`rest`, `moving`, `auto`: the CSV log's `# start = …` line).
+pub const METADATA_START: &str = "start";
+
+/// When the measurements used at each controller update were taken: the
+/// sensor's last firing at or before the update, less its latency (the
+/// sensor reports the true pose of `delay` steps before it fires; before
+/// that much history the pose of step 0 stands in). \[ns\] per sample.
+fn capture_ns(
+    sc: &crate::sim::scenario::Scenario,
+    samples: &[crate::sim::trace::Sample],
+) -> anyhow::Result<Vec<i64>> {
+    let clock = sc.clock();
+    let ticker = crate::model::clock::Ticker::new(clock, sc.sensor.rate_hz)
+        .map_err(|e| anyhow!("sensor.rate_hz: {e}"))?;
+    let dt = clock.dt();
+    let delay = (sc.sensor.latency / dt).round() as u64;
+    // A firing is at most one sensor period (in steps) before any step.
+    let per = (1.0 / (sc.sensor.rate_hz * dt)).ceil() as u64 + 1;
+    Ok(samples
+        .iter()
+        .map(|s| {
+            let k = (s.t() / dt).round().max(0.0) as u64;
+            let fired = (k.saturating_sub(per)..=k)
+                .rev()
+                .find(|&j| ticker.fires(j))
+                .unwrap_or(0);
+            (fired.saturating_sub(delay) as f64 * dt * 1e9).round() as i64
+        })
+        .collect())
+}
+
 /// Write a scenario run as a bag (see docs/ros2.md): per controller update,
 /// `/cmd_vel` (the (v, ω) sent), `/odom` and `/tf` (the encoder odometry,
-/// odom → base_link), `/mocap/pose` (the pose sensor's measurement the
-/// controller used), `/ground_truth/pose`, and `/joint_states` (the twin's
-/// wheel speeds and their angles, integrated at the update rate). All
-/// stamped and logged at the update's simulated time, from 0.
+/// odom → base_link), `/ground_truth/pose`, and `/joint_states` (the twin's
+/// wheel speeds and their angles, integrated at the update rate), stamped
+/// and logged at the update's simulated time, from 0; `/mocap/pose`, the
+/// pose sensor's measurement the controller used, logged at the update and
+/// stamped when it was taken (the sensor's latency earlier, as a
+/// motion-capture driver and `ros2 sim` stamp it), once per measurement. A
+/// metadata record says the run started at rest, so that `replay` starts
+/// there as it does from `run --log`'s `# start = rest`.
 pub fn write_run(
     path: &Path,
     sc: &crate::sim::scenario::Scenario,
@@ -248,11 +333,17 @@ pub fn write_run(
         BASE_FRAME, ODOM_FRAME, ODOM_POSE_COVARIANCE, ODOM_TWIST_COVARIANCE, WORLD_FRAME,
     };
     let mut bag = BagWriter::create(path)?;
+    bag.metadata(
+        METADATA_NAME,
+        &[(METADATA_START, super::LogStart::Rest.name())],
+    )?;
     let rows = super::run_rows(sc, samples);
+    let taken = capture_ns(sc, samples)?;
+    let mut last_taken = None;
     let (r, b) = (sc.controller_wheel_radius, sc.controller_wheel_separation);
     let mut angle = [0.0; 2];
     let mut last_t = 0.0;
-    for (s, row) in samples.iter().zip(&rows) {
+    for ((s, row), &taken) in samples.iter().zip(&rows).zip(&taken) {
         let (ns, log) = (s.t_ns, s.t_ns.max(0) as u64);
         bag.write(
             "/cmd_vel",
@@ -289,12 +380,11 @@ pub fn write_run(
             log,
             &enc::tf(ns, ODOM_FRAME, BASE_FRAME, odom),
         )?;
-        bag.write(
-            "/mocap/pose",
-            POSE_STAMPED,
-            log,
-            &enc::pose_stamped(ns, WORLD_FRAME, s.measured),
-        )?;
+        if last_taken.is_none_or(|l| taken > l) {
+            let pose = enc::pose_stamped(taken, WORLD_FRAME, s.measured);
+            bag.write("/mocap/pose", POSE_STAMPED, log, &pose)?;
+            last_taken = Some(taken);
+        }
         bag.write(
             "/ground_truth/pose",
             POSE_STAMPED,
