@@ -17,6 +17,7 @@ pub mod coordination;
 pub mod document;
 pub mod experiment;
 pub mod fleet;
+pub mod fleet_task;
 pub mod gym_task;
 pub mod live;
 pub mod live_control;

@@ -16,7 +16,7 @@ use crate::sim::closed_loop::{
     control_input,
 };
 use crate::sim::controller::maneuvering::SpeedCorrection;
-use crate::sim::controller::{Controller, LawRunner};
+use crate::sim::controller::{ControlOutput, Controller, LawRunner};
 use crate::sim::coordination::links::{LinkCounts, Links};
 use crate::sim::coordination::sync_term;
 use crate::sim::fleet::{Fleet, FleetRobot};
@@ -96,8 +96,22 @@ impl<'f> FleetState<'f> {
         stop: Option<&std::sync::atomic::AtomicBool>,
         traces: &mut [Trace],
     ) -> Result<bool, SimError> {
+        self.advance_with(fleet, stop, traces, &mut |_, _| {})
+    }
+
+    /// [`FleetState::advance`] with `adjust(i, out)` given robot i's law
+    /// output at the update, to change before it is shaped and applied (a
+    /// Python environment's actions); the law's state and the links are
+    /// the law's own, whatever `adjust` does.
+    pub fn advance_with(
+        &mut self,
+        fleet: &Fleet,
+        stop: Option<&std::sync::atomic::AtomicBool>,
+        traces: &mut [Trace],
+        adjust: &mut dyn FnMut(usize, &mut ControlOutput),
+    ) -> Result<bool, SimError> {
         if self.robots[0].lp.at_update() {
-            self.update(fleet, traces)?;
+            self.update(fleet, traces, adjust)?;
         }
         let mut more = false;
         for (r, obs) in self.robots.iter_mut().zip(traces.iter_mut()) {
@@ -109,7 +123,12 @@ impl<'f> FleetState<'f> {
     }
 
     /// One common update: coordination terms, each robot's law, its row.
-    fn update(&mut self, fleet: &Fleet, obs: &mut [Trace]) -> Result<(), SimError> {
+    fn update(
+        &mut self,
+        fleet: &Fleet,
+        obs: &mut [Trace],
+        adjust: &mut dyn FnMut(usize, &mut ControlOutput),
+    ) -> Result<(), SimError> {
         let coordinated = fleet.k_c > 0.0;
         let k = self.robots[0].lp.step_index();
         let t_ns = fleet.robots[0].scenario.clock().t_ns(k);
@@ -123,10 +142,11 @@ impl<'f> FleetState<'f> {
             if coordinated {
                 r.law.correction = correction(fleet, m, i, &self.links, &r.law, t_ns, t);
             }
-            let out = r
+            let mut out = r
                 .law
                 .update(&control_input(sc, t, measured))
                 .map_err(|e| control_error(t, e))?;
+            adjust(i, &mut out);
             let u = r.shaper.shape(sc, t, measured, out)?;
             r.lp.apply(r.plant.as_plant_mut(), &u, &mut obs[i]);
             let theta_dot = r.law.held().map_or(0.0, |o| o.theta_dot);
