@@ -10,6 +10,10 @@ The twin, its controllers and its metrics are the Rust library's (the same code 
   arrays) and ``events``.
 - ``Sim(scenario, model)``: the loop one control period per ``step((v, omega))``, with
   ``snapshot()``/``restore()``.
+- ``Fleet.load(path)``: a fleet file (``[[robots]]``); ``run(fleet, model="kinematic")``
+  gives its ``summary`` (``run --json`` on a fleet) and each robot's trace;
+  ``Sim(fleet, model)`` (a ``FleetSim``) steps every robot's coordinated law.
+- ``garcia_twin.multiagent``: the PettingZoo ``FleetParallelEnv``, one agent per robot.
 - ``garcia_twin.gym``: the Gymnasium environments ``GarciaTwin/PathFollow-v0`` and
   ``VectorPathFollowEnv``.
 
@@ -17,10 +21,12 @@ Units are SI, angles in radians, frames ROS REP 103 (x forward, y left).
 """
 
 from ._native import (
+    Fleet,
+    FleetRunResult,
+    FleetSim,
     Path,
     RunResult,
     Scenario,
-    Sim,
     SimulationError,
     Snapshot,
     Wheels,
@@ -31,7 +37,23 @@ from ._native import (
     run,
 )
 
+from ._native import Sim as _Sim
+
+
+class Sim(_Sim):
+    __doc__ = _Sim.__doc__
+
+    def __new__(cls, scenario, *args, **kwargs):
+        # A fleet is stepped by FleetSim, every robot's law in lockstep.
+        if isinstance(scenario, Fleet):
+            return FleetSim(scenario, *args, **kwargs)
+        return super().__new__(cls, scenario, *args, **kwargs)
+
+
 __all__ = [
+    "Fleet",
+    "FleetRunResult",
+    "FleetSim",
     "Path",
     "RunResult",
     "Scenario",

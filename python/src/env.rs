@@ -558,7 +558,7 @@ fn first_error(py: Python<'_>, results: Vec<Result<(), EnvError>>) -> PyResult<(
 
 /// The task of the constructor's arguments `action`, `lookahead`,
 /// `off_path_limit` and `weights`, checked.
-fn task_config(
+pub(crate) fn task_config(
     action: &str,
     lookahead: Option<Vec<f64>>,
     off_path_limit: f64,

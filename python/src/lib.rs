@@ -10,7 +10,9 @@ use pyo3::prelude::*;
 
 mod control;
 mod document;
+mod entry;
 mod env;
+mod fleet;
 mod run;
 mod scenario;
 mod stepping;
@@ -33,7 +35,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<stepping::PySim>()?;
     m.add_class::<stepping::Snapshot>()?;
     m.add_class::<env::PyVecPathFollow>()?;
-    m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_class::<fleet::PyFleet>()?;
+    m.add_class::<fleet::FleetRunResult>()?;
+    m.add_class::<fleet::PyFleetSim>()?;
+    m.add_class::<fleet::PyFleetEnv>()?;
+    m.add_function(wrap_pyfunction!(entry::run, m)?)?;
     m.add_function(wrap_pyfunction!(env::default_scenario_path, m)?)?;
     m.add_function(wrap_pyfunction!(run::inspect_recording, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::registry_keys, m)?)?;

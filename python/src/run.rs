@@ -5,12 +5,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use garcia_twin::sim::experiment::{self, RunReport};
-use garcia_twin::sim::metrics::DEFAULT_SETTLE_TOL;
 use garcia_twin::sim::scenario::{ControlRate, Scenario};
 use garcia_twin::sim::trace::{Event, Sample};
 use garcia_twin::sim::{Observer, PlantKind, RunOptions, SimError};
 use numpy::PyArray1;
-use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -166,39 +165,17 @@ impl Observer for Nothing {
     fn event(&mut self, _: &Event) {}
 }
 
-/// Run `scenario` on `model` ("twin", or its older name "dynamic": the
-/// physics twin; "kinematic": the ideal unicycle) and summarise it, as `garcia-twin run` does.
-///
-/// - `controller`: None for the scenario's own law; else a callable
-///   `controller(t, measured_pose, path) -> (v, omega)` (or
-///   `garcia_twin.Wheels(left, right)`), called at the scenario's control
-///   rate on the measured pose (the scenario's sensor rate, latency and
-///   noise), its command held between calls. An object with `reset(info)`
-///   has it called first. An exception inside it stops the run and
-///   propagates, the recording closed.
-/// - `seed`: the sensor noise's seed (default: the scenario's).
-/// - `record`: an `.rrd` file to write, with the command line's blueprint.
-/// - `settle_tol`: the settling tolerance on |Y_r(θ) − P| [m].
-///
-/// A run that stops early (a non-finite value, a controller that gives up)
-/// raises `SimulationError`, its partial result in `.result`.
-#[pyfunction]
-#[pyo3(signature = (scenario, model="twin", controller=None, seed=None, record=None, settle_tol=DEFAULT_SETTLE_TOL))]
-pub fn run(
+/// `run()` on one robot's scenario (`entry::run`, the Python function,
+/// documents the arguments).
+pub(crate) fn run_one(
     py: Python<'_>,
     scenario: &PyScenario,
-    model: &str,
+    model: PlantKind,
     controller: Option<Py<PyAny>>,
     seed: Option<u64>,
     record: Option<PathBuf>,
     settle_tol: f64,
 ) -> PyResult<RunResult> {
-    let model = crate::parse_model(model)?;
-    if !(settle_tol.is_finite() && settle_tol > 0.0) {
-        return Err(PyValueError::new_err(format!(
-            "`settle_tol`: must be a positive distance in m, got {settle_tol}"
-        )));
-    }
     let sc = scenario.model();
     let mut ctrl = match controller {
         None => None,

@@ -195,7 +195,7 @@ pub(crate) fn stepping_rate(sc: &Scenario) -> PyResult<f64> {
 /// and returns the observation at the next update. `snapshot()` and
 /// `restore()` copy the whole state: the same snapshot stepped with the same
 /// commands has the same future, bit for bit.
-#[pyclass(name = "Sim", module = "garcia_twin")]
+#[pyclass(name = "Sim", module = "garcia_twin", subclass)]
 pub struct PySim {
     sc: Arc<Scenario>,
     model: PlantKind,
