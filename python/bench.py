@@ -209,10 +209,65 @@ def _two_processes(n, steps, repeat):
     return statistics.median(once(2) / once(1) for _ in range(repeat))
 
 
+def fleet_file(folder, n):
+    """scenarios/fleet/three_lines.toml with `n` robots, 0.5 m apart on parallel lines."""
+    text = (ROOT / "scenarios" / "fleet" / "three_lines.toml").read_text()
+    text = text[:text.index("[[robots]]")]
+    text = text.replace('"../../assets/garcia.toml"', f'"{ROOT / "assets" / "garcia.toml"}"')
+    for i in range(n):
+        y = 0.5 * i
+        text += (f'\n[[robots]]\nname = "r{i}"\nslot = {{ offset = {y} }}\n'
+                 f"initial = {{ x = {0.1 * (i % 3)}, y = {y + 0.05}, psi = 0.0, theta = 0.0 }}\n"
+                 f"seed = {i + 1}\n")
+    path = pathlib.Path(folder) / f"fleet{n}.toml"
+    path.write_text(text)
+    return path
+
+
+def bench_fleet_env(seconds=10.0, repeat=5):
+    """FleetParallelEnv (kinematic, 100 Hz, the line fleet of three_lines.toml with 1 and
+    8 robots): env-steps/s and robot-steps/s through PettingZoo's dicts and through the
+    native environment's arrays, `seconds` of simulated time per pass from a seeded
+    reset, zero residual actions (the fleet run); medians of `repeat` passes."""
+    import tempfile
+
+    import numpy as np
+
+    from garcia_twin.multiagent import FleetParallelEnv
+
+    print("## FleetParallelEnv (three_lines.toml's line fleet, kinematic, 100 Hz steps)")
+    print("| robots | PettingZoo [env-steps/s] | [robot-steps/s] | native arrays [env-steps/s] "
+          "| [robot-steps/s] |")
+    print("|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as d:
+        for n in (1, 8):
+            env = FleetParallelEnv(fleet_file(d, n), model="kinematic", residual=True)
+            steps = round(seconds * env.fleet.rate_hz)
+            zero = {a: np.zeros(2) for a in env.possible_agents}
+
+            def dicts():
+                env.reset(seed=0)
+                for _ in range(steps):
+                    env.step(zero)
+
+            native, buf = env._env, env._obs
+            acts, on = np.zeros((n, 2)), np.ones(n, dtype=bool)
+
+            def arrays():
+                native.reset(buf, seed=0)
+                for _ in range(steps):
+                    native.step(acts, on, buf, env._rewards, env._terminated)
+
+            r_py = steps / median_time(dicts, repeat)
+            r_nat = steps / median_time(arrays, repeat)
+            print(f"| {n} | {r_py:,.0f} | {n * r_py:,.0f} | {r_nat:,.0f} | {n * r_nat:,.0f} |")
+
+
 SECTIONS = {
     "run": bench_run,
     "controller": bench_python_controller,
     "sim": bench_sim_step,
+    "fleet": bench_fleet_env,
 }
 
 if __name__ == "__main__":
