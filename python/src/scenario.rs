@@ -55,6 +55,12 @@ impl PyScenario {
                 path.display()
             )));
         }
+        if garcia_twin::sim::fleet::spec::file_is_fleet(&path) {
+            return Err(PyValueError::new_err(format!(
+                "{}: a fleet scenario ([[robots]]): load it with garcia_twin.Fleet.load",
+                path.display()
+            )));
+        }
         let doc = Document::load(&path).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let compiled = doc
             .compile()

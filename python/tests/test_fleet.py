@@ -63,6 +63,10 @@ def test_a_fleet_run_refuses_one_robots_options(fleet):
         gt.run(fleet, model="kinematic", controller=lambda t, p, path: (0.0, 0.0))
     with pytest.raises(TypeError, match="Scenario or a garcia_twin.Fleet"):
         gt.run(str(LINES), model="kinematic")
+    with pytest.raises(ValueError, match=r"three_lines.toml: a fleet scenario .*Fleet.load"):
+        gt.Scenario.load(LINES)
+    with pytest.raises(ValueError, match=r"paper_table1.toml: `robots`: must be an array"):
+        gt.Fleet.load(ROOT / "scenarios" / "paper_table1.toml")
 
 
 def test_sim_on_a_fleet_steps_the_run_row_for_row(fleet):
