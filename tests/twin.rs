@@ -604,10 +604,12 @@ fn a_twin_started_moving_keeps_its_motion() {
         let quantised = robot.wheel_speed_loop.encoder_ticks_per_rev.is_some();
         // The quantised encoders' limit cycle swings the current through
         // zero; its braking half has the gearbox's k i/η (1/η² = 2 times η k i
-        // on the Garcia), so the speed dithers by up to 1.3 % of v and the
-        // yaw rate by 2.3 % of ω.
+        // on the Garcia), so the speed dithers by up to 1.6 % of v and the
+        // yaw rate by 2.8 % of ω. (1.3 % and 2.3 % before the motor was coupled to
+        // the contact: its step lost ~11 % of the torque to a back-EMF taken
+        // at the speed of the wheel spun alone, which damped the cycle.)
         let (tol_v, tol_w) = if quantised {
-            (1.5e-2, 2.5e-2)
+            (1.8e-2, 3.2e-2)
         } else {
             (5e-4, 2e-3)
         };

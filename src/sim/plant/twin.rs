@@ -6,10 +6,15 @@
 //!
 //! 1. the wheel-speed loop fires at its own rate ([`Ticker`]): it reads the
 //!    encoders, updates the odometry and sets the motor voltages (held);
-//! 2. each motor's torque advances its wheel spin (implicit in the back-EMF);
+//! 2. each motor's free spin step (implicit in the back-EMF) picks the piece
+//!    of its torque graph, τ_m = τ₀ − s ω, at the held voltage;
 //! 3. the caster's rolling resistance acts at its contact point;
 //! 4. the wheel contacts are solved at velocity level, both wheels together
-//!    and exactly (`coulomb`): a gripping wheel's slip vanishes with its
+//!    and exactly (`coulomb`), each wheel coupled to its motor: it enters
+//!    the solve with the inertia J + Δt (s + b), so that its end speed ω′
+//!    solves J (ω′ − ω) = Δt (τ₀ − (s + b) ω′) − r P_t with the contact's
+//!    impulse P_t (back-EMF at the coupled wheel's speed, not at the speed of
+//!    the wheel spun alone); a gripping wheel's slip vanishes with its
 //!    impulse within the friction circle μ N Δt; a sliding wheel's impulse
 //!    lies on the circle against its post-impulse slip (Coulomb's maximal
 //!    dissipation). [`ContactKind::SlipTyre`] instead makes the force grow
@@ -38,6 +43,7 @@ use anyhow::{Context, Result, bail};
 use rapier2d_f64::math::Vector;
 use serde::Deserialize;
 
+use self::motor::{SpinUpdate, TorqueBranch};
 pub use loads::{LoadModel, NormalLoads, normal_loads};
 pub use motor::DcMotor;
 pub use world::{RapierWorld, TwinStepper, WorldTemplate};
@@ -96,6 +102,14 @@ impl Default for TwinEnv {
             arena: Arena::default(),
         }
     }
+}
+
+/// A wheel's motor stage in a step: coupled to its contact on a branch of
+/// the torque graph, or stopped by the motor alone (its update).
+#[derive(Debug, Clone, Copy)]
+enum SpinStage {
+    Coupled(TorqueBranch),
+    Stopped(SpinUpdate),
 }
 
 pub use self::coulomb::MAX_ITERATIONS as MAX_CONTACT_ITERATIONS;
@@ -535,15 +549,14 @@ impl TwinState {
         let (push, _) = motion.wheel_forces([caster.x, caster.y], m.caster_x);
         for (i, &force) in push.iter().enumerate() {
             // The floor pushes the chassis with F_i and the rim back with
-            // τ_i = r_i F_i. In a step the motor first spins the wheel up by
-            // r_i F_i Δt / J (implicit in its speed, `DcMotor::advance_spin`)
-            // and the contact takes that back: the torque is made at that speed.
+            // τ_i = r_i F_i. The motor and the contact are solved together
+            // (`solve_coupled`), implicit in the end speed: the torque is
+            // made at the wheel's rolling speed.
             let tau = m.radii[i] * force;
-            let spun = self.omega[i] + tau * m.dt / m.spin_inertia;
-            let (volts, _) = m.motor.holding_voltage(spun, tau);
+            let (volts, _) = m.motor.holding_voltage(self.omega[i], tau);
             m.pi.hold(&mut self.integral[i], self.omega[i], volts);
             self.voltage[i] = volts;
-            self.torque[i] = m.motor.torque(volts, spun);
+            self.torque[i] = m.motor.torque(volts, self.omega[i]);
         }
     }
 
@@ -675,7 +688,7 @@ impl TwinState {
         let (loads, lifted) = m.load_model.loads(self.body_accel());
         self.loads = loads;
         self.record_lift(m, lifted);
-        self.drive_spins(m);
+        let spins = self.spin_stage(m);
         let rb = &self.rw.bodies[self.rw.chassis];
         let pos = *rb.position();
         let v_start = rb.linvel();
@@ -707,7 +720,7 @@ impl TwinState {
             n,
             limit: m.friction * loads.wheel[i] * m.dt,
         });
-        let sol = self.solve_contacts(m, &mut body, &contacts);
+        let sol = self.solve_coupled(m, &mut body, &contacts, spins);
         // The step's impulses as one impulse at the centre of mass and one
         // angular impulse: rapier's `apply_impulse_at_point` three times, summed
         // (the body never sleeps: nothing to wake).
@@ -736,27 +749,93 @@ impl TwinState {
         self.k += 1;
     }
 
-    /// The motors act on the wheel spins first (semi-implicit): each spin
-    /// advanced over the step at the held voltage, its work in the ledger.
-    fn drive_spins(&mut self, m: &TwinModel) {
-        for i in 0..2 {
-            let w0 = self.omega[i];
-            let u = m
-                .motor
-                .advance_spin(self.voltage[i], w0, m.spin_inertia, m.dt);
-            self.omega[i] = u.omega;
-            self.torque[i] = u.torque;
-            self.ledger.motor(m.dt, &m.motor, self.voltage[i], w0, &u);
-        }
+    /// The motors' stage of a step: each wheel's free implicit spin step at
+    /// the held voltage ([`DcMotor::advance_spin`]) picks the branch of its
+    /// torque graph; a wheel that stops in it is spun alone (its update).
+    fn spin_stage(&self, m: &TwinModel) -> [SpinStage; 2] {
+        std::array::from_fn(|i| {
+            let (v, w0) = (self.voltage[i], self.omega[i]);
+            let u = m.motor.advance_spin(v, w0, m.spin_inertia, m.dt);
+            if u.omega == 0.0 {
+                SpinStage::Stopped(u)
+            } else {
+                SpinStage::Coupled(m.motor.branch_at(v, u.omega))
+            }
+        })
     }
 
-    /// The wheel–floor friction of the step on `body` and the spins, by the
-    /// model's contact law; its losses, iterations and slips recorded.
+    /// The motors and the wheel contacts of a step, solved together: each
+    /// driven wheel enters the contact solve at its free end speed with the
+    /// inertia J_c = J + Δt (s + b) of [`DcMotor::coupled_spin`], so that
+    /// its end speed ω′ solves J (ω′ − ω) = Δt (τ₀ − (s + b) ω′) − r P_t
+    /// with the contact's impulse P_t: the torque and back-EMF are those of
+    /// the contact-coupled wheel. If ω′ lands on another branch of the torque
+    /// graph (the current limit, motoring/generating), the solve is redone
+    /// once on the branch at ω′. The books and signals are kept at ω′.
+    fn solve_coupled(
+        &mut self,
+        m: &TwinModel,
+        body: &mut BodyVel,
+        contacts: &[WheelContact; 2],
+        mut spins: [SpinStage; 2],
+    ) -> ContactSolution {
+        let (w0, body0) = (self.omega, *body);
+        let mut free = [0.0; 2];
+        let mut sol = ContactSolution::default();
+        for attempt in 0..2 {
+            *body = body0;
+            let mut inertia = [m.spin_inertia; 2];
+            for i in 0..2 {
+                (free[i], inertia[i]) = match &spins[i] {
+                    SpinStage::Coupled(b) => m.motor.coupled_spin(b, w0[i], m.spin_inertia, m.dt),
+                    SpinStage::Stopped(u) => (u.omega, m.spin_inertia),
+                };
+            }
+            self.omega = free;
+            sol = self.solve_contacts(m, body, contacts, inertia);
+            if attempt == 1 {
+                break;
+            }
+            let mut moved = false;
+            for i in 0..2 {
+                if let SpinStage::Coupled(b) = spins[i] {
+                    let at_end = m.motor.branch_at(self.voltage[i], self.omega[i]);
+                    if self.omega[i] != 0.0 && !b.same_piece(&at_end) {
+                        spins[i] = SpinStage::Coupled(at_end);
+                        moved = true;
+                    }
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+        for i in 0..2 {
+            let (u, start) = match &spins[i] {
+                SpinStage::Coupled(b) => {
+                    (m.motor.on_branch(b, self.voltage[i], self.omega[i]), w0[i])
+                }
+                SpinStage::Stopped(u) => (*u, u.omega),
+            };
+            // Friction's work is taken from the slip at the spin the motor's
+            // books end at: ω for a coupled wheel, 0 for one stopped alone.
+            sol.slip_before[i][0] += m.radii[i] * (free[i] - start);
+            self.torque[i] = u.torque;
+            self.ledger
+                .motor(m.dt, &m.motor, self.voltage[i], w0[i], &u);
+        }
+        self.record_contacts(m, &sol);
+        sol
+    }
+
+    /// The wheel–floor friction of the step on `body` and the spins (of
+    /// inertias `inertia`), by the model's contact law.
     fn solve_contacts(
         &mut self,
         m: &TwinModel,
         body: &mut BodyVel,
         contacts: &[WheelContact; 2],
+        inertia: [f64; 2],
     ) -> ContactSolution {
         let law = match m.contact_model {
             ContactKind::Constraint => FrictionLaw::Rigid,
@@ -764,14 +843,11 @@ impl TwinState {
                 slip_saturation: TYRE_SLIP_SATURATION,
             },
         };
-        let sol = solve_wheels(
-            body,
-            &mut self.omega,
-            contacts,
-            m.radii,
-            m.spin_inertia,
-            law,
-        );
+        solve_wheels(body, &mut self.omega, contacts, m.radii, inertia, law)
+    }
+
+    /// A contact solve's losses, iterations and slips recorded.
+    fn record_contacts(&mut self, m: &TwinModel, sol: &ContactSolution) {
         for i in 0..2 {
             self.ledger.friction_loss -=
                 impulse_work(sol.impulse[i], sol.slip_before[i], sol.slip[i]);
@@ -782,7 +858,6 @@ impl TwinState {
         }
         self.slip = sol.slip;
         self.last_contact_iterations = sol.iterations;
-        sol
     }
 
     /// Wheel-speed loop update: read the encoders, dead-reckon, set the voltages.

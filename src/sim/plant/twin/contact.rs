@@ -71,14 +71,15 @@ const SLIP_EPS: f64 = 1e-6;
 /// Solve the two wheel contacts of this step exactly ([`coulomb::solve`]):
 /// maximal dissipation on each friction circle μ N_i Δt, both wheels
 /// together. Updates `body` and the wheel speeds `omega` (ΔL = −r_i J_t,
-/// each wheel with its own radius) and returns the impulses to apply to the
-/// chassis.
+/// each wheel with its own radius and its own spin inertia: the wheel's J, or
+/// the motor-coupled J_c of [`super::motor::DcMotor::coupled_spin`]) and
+/// returns the impulses to apply to the chassis.
 pub fn solve_wheels(
     body: &mut BodyVel,
     omega: &mut [f64; 2],
     contacts: &[WheelContact; 2],
     radii: [f64; 2],
-    spin_inertia: f64,
+    spin_inertia: [f64; 2],
     law: FrictionLaw,
 ) -> ContactSolution {
     let slip_of =
@@ -98,8 +99,8 @@ pub fn solve_wheels(
             k[b][a] = e;
         }
     }
-    k[0][0] += radii[0] * radii[0] / spin_inertia;
-    k[1][1] += radii[1] * radii[1] / spin_inertia;
+    k[0][0] += radii[0] * radii[0] / spin_inertia[0];
+    k[1][1] += radii[1] * radii[1] / spin_inertia[1];
     let slip_before = [slip_of(body, omega, 0), slip_of(body, omega, 1)];
     let limit = [contacts[0].limit, contacts[1].limit];
     let nu_min = match law {
@@ -126,7 +127,7 @@ pub fn solve_wheels(
     for (i, c) in contacts.iter().enumerate() {
         let j = sol.impulse[i];
         body.apply_impulse(t * j[0] + n * j[1], c.point);
-        omega[i] -= radii[i] * j[0] / spin_inertia;
+        omega[i] -= radii[i] * j[0] / spin_inertia[i];
     }
     let slip = [slip_of(body, omega, 0), slip_of(body, omega, 1)];
     let sliding = std::array::from_fn(|i| {
@@ -250,7 +251,14 @@ mod tests {
 
     fn solve_case(c: &Case, law: FrictionLaw) -> ContactSolution {
         let (mut body, mut omega) = (c.body, c.omega);
-        solve_wheels(&mut body, &mut omega, &c.contacts, c.radii, c.spin, law)
+        solve_wheels(
+            &mut body,
+            &mut omega,
+            &c.contacts,
+            c.radii,
+            [c.spin; 2],
+            law,
+        )
     }
 
     /// The state after applying `impulse` to a fresh copy of the case: the

@@ -53,6 +53,28 @@ pub struct SpinUpdate {
     pub current_limited: bool,
 }
 
+/// One linear piece of a motor's torque graph at the wheel: τ_m = τ₀ − s ω
+/// ([`DcMotor::branch_at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueBranch {
+    /// τ₀ [N m].
+    pub tau0: f64,
+    /// s [N m s/rad].
+    pub slope: f64,
+    /// The gearbox factor: η motoring, 1/η generating.
+    pub factor: f64,
+    /// The winding current when it is at the driver's limit [A].
+    pub limited_current: Option<f64>,
+}
+
+impl TorqueBranch {
+    /// The same piece of the graph: the same regime and limit state.
+    pub fn same_piece(&self, other: &TorqueBranch) -> bool {
+        self.factor == other.factor
+            && self.limited_current.map(f64::signum) == other.limited_current.map(f64::signum)
+    }
+}
+
 impl DcMotor {
     pub fn from_robot(robot: &Robot) -> Self {
         let m = &robot.motor;
@@ -156,6 +178,62 @@ impl DcMotor {
             torque: tau_m,
             current: i,
             current_limited: limited,
+        }
+    }
+
+    /// The linear piece of the gearbox torque graph at voltage `v` and wheel
+    /// speed `omega`: τ_m = τ₀ − s ω with τ₀ = c k V/R, s = c k²/R while the
+    /// current is free, τ₀ = c k i_lim, s = 0 while it is limited (c the
+    /// gearbox factor of the regime at `omega`, [`DcMotor::gear_factor`]).
+    pub fn branch_at(&self, v: f64, omega: f64) -> TorqueBranch {
+        let (i, limited) = self.current(v, omega);
+        let c = self.gear_factor(i, omega);
+        if limited {
+            TorqueBranch {
+                tau0: c * self.k * i,
+                slope: 0.0,
+                factor: c,
+                limited_current: Some(i),
+            }
+        } else {
+            TorqueBranch {
+                tau0: c * self.k * v / self.resistance,
+                slope: c * self.k * self.k / self.resistance,
+                factor: c,
+                limited_current: None,
+            }
+        }
+    }
+
+    /// The spin step of a wheel of inertia `j` from `omega` over `dt` on
+    /// `branch`, implicit in its end speed ω′ with the rim impulse −r P_t of
+    /// the contact still to come:
+    ///
+    ///   J (ω′ − ω) = Δt (τ₀ − (s + b) ω′) − r P_t
+    ///   ⇔ ω′ = ω_free − r P_t / J_c,   J_c = J + Δt (s + b),
+    ///   ω_free = (J ω + Δt τ₀) / J_c.
+    ///
+    /// Returns (ω_free, J_c): the contact solve spins the wheel with the
+    /// inertia J_c, so the motor's torque and back-EMF are those of the end
+    /// speed of the contact-coupled wheel, not of the wheel spun alone.
+    pub fn coupled_spin(&self, branch: &TorqueBranch, omega: f64, j: f64, dt: f64) -> (f64, f64) {
+        let j_c = j + dt * (branch.slope + self.viscous);
+        ((j * omega + dt * branch.tau0) / j_c, j_c)
+    }
+
+    /// The step that ended at `omega` on `branch` at voltage `v`: the
+    /// gearbox torque τ₀ − s ω, the current and the net torque.
+    pub fn on_branch(&self, branch: &TorqueBranch, v: f64, omega: f64) -> SpinUpdate {
+        let tau_m = branch.tau0 - branch.slope * omega;
+        let current = branch
+            .limited_current
+            .unwrap_or((v - self.k * omega) / self.resistance);
+        SpinUpdate {
+            omega,
+            motor_torque: tau_m,
+            torque: tau_m - self.viscous * omega,
+            current,
+            current_limited: branch.limited_current.is_some(),
         }
     }
 
