@@ -129,7 +129,7 @@ fn twin_wheel_speed(robot: &Robot, dt: f64, set: f64, times: &[f64]) -> Vec<f64>
         .collect()
 }
 
-const TIMES: [f64; 5] = [0.005, 0.010, 0.020, 0.050, 0.080];
+const TIMES: [f64; 5] = [0.005, 0.010, 0.020, 0.040, 0.080];
 
 fn worst_relative(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
@@ -139,7 +139,7 @@ fn worst_relative(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// The twin at its default 1 ms step follows the rigid robot's closed form
-/// within 1 % at 5, 10, 20, 50 and 80 ms (before the motor was coupled to
+/// within 1 % at 5, 10, 20, 40 and 80 ms (before the motor was coupled to
 /// the contact it was 8.8 % slow at 5 ms, 6.9 % at 20 ms), and converges to
 /// it with the step: 0.3 % at 0.1 ms.
 #[test]
