@@ -797,11 +797,11 @@ impl TwinState {
                 break;
             }
             let mut moved = false;
-            for i in 0..2 {
-                if let SpinStage::Coupled(b) = spins[i] {
+            for (i, spin) in spins.iter_mut().enumerate() {
+                if let SpinStage::Coupled(b) = *spin {
                     let at_end = m.motor.branch_at(self.voltage[i], self.omega[i]);
                     if self.omega[i] != 0.0 && !b.same_piece(&at_end) {
-                        spins[i] = SpinStage::Coupled(at_end);
+                        *spin = SpinStage::Coupled(at_end);
                         moved = true;
                     }
                 }
