@@ -109,7 +109,9 @@ def test_mujoco_wheel_step_is_the_rigid_robots():
     """A 2 rad/s step from rest, ideal encoders: MuJoCo's wheel speed follows the rigid
     straight-line robot within 1.5 % at 5 ms and 0.5 % from 10 ms on (measured 0.7 % and
     ≤ 0.12 %). The oracle's soft 3-D contacts and free chassis add nothing a rigid robot
-    would not do. (The twin at its 1 ms step is 10 % slower at 20 ms: docs/calibration.md.)"""
+    would not do. (The twin follows the same rigid robot within 1.5 % at 1 ms and 0.3 % at
+    0.1 ms: tests/wheel_step.rs; it was 10 % slower at 20 ms before its motor step was
+    coupled to the wheel contact: docs/calibration.md.)"""
     a = mg.load_asset()
     a["wheel_speed_loop.encoder_ticks_per_rev"] = 2**40
     times = [5, 10, 20, 40, 80]
@@ -127,14 +129,16 @@ def test_mujoco_wheel_step_is_the_rigid_robots():
         assert abs(have - want) < (0.015 if t < 10 else 0.005) * want, (t, want, have)
 
 
-def test_twin_replays_the_nominal_mujoco_robot_within_7_mm(logs):
-    """The twin follows the MuJoCo Garcia open loop over the whole 16 s log within 7 mm
-    (measured 2.3 mm), and within a third of the kinematic plant's error at 1 s."""
+def test_twin_replays_the_nominal_mujoco_robot_within_2_mm(logs):
+    """The twin follows the MuJoCo Garcia open loop over the whole 16 s log within 2 mm
+    (measured 0.98 mm; 2.29 mm before the twin's motor step was coupled to its wheel
+    contact, when this bound was 7 mm), 0.5 mm RMS at 1 s (measured 0.14 mm, was 0.31),
+    and within a sixth of the kinematic plant's error at 1 s (2.08 mm)."""
     rep = garcia_twin("replay", str(logs["nominal"]), "--no-record", "--horizons", "1")
     twin, kin = rep["twin"], rep["kinematic"]
-    assert twin["max_position_m"] < 7e-3, twin
-    assert twin["horizons"][0]["rms_position_m"] < 1e-3
-    assert twin["horizons"][0]["rms_position_m"] < kin["horizons"][0]["rms_position_m"] / 3, (twin, kin)
+    assert twin["max_position_m"] < 2e-3, twin
+    assert twin["horizons"][0]["rms_position_m"] < 5e-4
+    assert twin["horizons"][0]["rms_position_m"] < kin["horizons"][0]["rms_position_m"] / 6, (twin, kin)
 
 
 def test_resistance_interval_covers_with_the_considered_keys(logs):
@@ -144,8 +148,9 @@ def test_resistance_interval_covers_with_the_considered_keys(logs):
     assert sigmas_off(with_consider, R_TRUE) < 1.96, with_consider
     alone = calibrate(logs["resistance"], "motor.resistance", "--consider", "none")["motor.resistance"]
     assert alone["fitted"] == with_consider["fitted"]
-    # Measured: 3.944 ± 0.033 Ω alone, −10.4 % and 13.7 σ from the truth; the
-    # considered keys widen it to ± 2.25 Ω (docs/calibration.md says why).
+    # Measured: 4.027 ± 0.042 Ω alone, −8.5 % and 8.9 σ from the truth; the
+    # considered keys widen it to ± 0.94 Ω (docs/calibration.md says why).
+    # (3.944 ± 0.033, 13.7 σ, before the twin's motor step was coupled.)
     assert alone["std"] < with_consider["std"] / 10, (alone, with_consider)
 
 
