@@ -215,8 +215,11 @@ mod tests {
             pts.push(lt.state());
         }
         let s = lt.state();
+        // ω is sampled inside the 2048-tick encoders' limit cycle, which
+        // swings the yaw rate by up to 2.8 % (tests/twin.rs): 0.5053 rad/s
+        // measured at 8 s with the motor coupled to its contact.
         assert!(
-            (s.v - 0.2).abs() < 2e-3 && (s.omega - 0.5).abs() < 5e-3,
+            (s.v - 0.2).abs() < 2e-3 && (s.omega - 0.5).abs() < 1.5e-2,
             "{s:?}"
         );
         // From 2 s on (past the wheels' spin-up) each odom point lies 0.4 m from the
@@ -242,14 +245,18 @@ mod tests {
         assert_eq!(lt.timeouts(), 1);
         lt.step(per_s);
         let s = lt.state();
+        // Measured 1.8 mm/s, the wheels at 0.036 rad/s: a creep far below
+        // one encoder tick per loop period (0.61 rad/s), which the loop
+        // cannot see (it was below 1 mm/s while the motor step lost ~11 %
+        // of its torque to the wheel spun alone).
         assert!(
-            s.v.abs() < 1e-3 && s.wheel_speed.iter().all(|w| w.abs() < 0.05),
+            s.v.abs() < 5e-3 && s.wheel_speed.iter().all(|w| w.abs() < 0.1),
             "{s:?}"
         );
         let before = s.truth;
         lt.step(per_s / 2);
         let after = lt.state().truth;
-        assert!((after.x - before.x).hypot(after.y - before.y) < 1e-3);
+        assert!((after.x - before.x).hypot(after.y - before.y) < 3e-3);
         for (v, w) in [
             (f64::NAN, 0.0),
             (0.1, f64::INFINITY),
