@@ -7,19 +7,22 @@ use anyhow::{Context, bail};
 
 use super::output::{errln, outln};
 use super::run::RunArgs;
-use super::{CLI_FILE, flags};
+use super::{CLI_FILE, check_writable, flags};
+use crate::io::trace_csv;
 use crate::sim::fleet::metrics::{FleetSummary, summarize};
 use crate::sim::fleet::{Fleet, run::run_fleet};
 use crate::sim::{RunOptions, SimError, Trace};
+use std::path::PathBuf;
 
 /// Run the fleet file `path` as `a` asks.
 pub(super) fn cmd_run_fleet(a: &RunArgs, path: &std::path::Path) -> anyhow::Result<ExitCode> {
     let tol = a.settle.checked()?;
     for (flag, given) in [
-        ("--csv", a.csv.is_some()),
         ("--log", a.log.is_some()),
+        ("--bag", a.bag.is_some()),
         ("--control-rate", a.control_rate.is_some()),
         ("--connect", a.connect.is_some()),
+        ("--fault-at", a.fault_at.is_some()),
     ] {
         if given {
             bail!("{CLI_FILE}: `{flag}`: not available for a fleet scenario yet (one robot only)");
@@ -32,8 +35,17 @@ pub(super) fn cmd_run_fleet(a: &RunArgs, path: &std::path::Path) -> anyhow::Resu
             r.scenario.duration = d;
         }
     }
-    if !a.no_record {
-        errln!("note: a fleet run writes no Rerun recording yet");
+    flags().positive("--pose-rate", a.pose_rate)?;
+    let out_file = (!a.no_record).then(|| {
+        a.out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("out/{}-{}.rrd", fleet.name, a.plant.name())))
+    });
+    // Unwritable outputs fail before the simulation.
+    for (flag, file) in [("--out", &out_file), ("--csv", &a.csv)] {
+        if let Some(f) = file {
+            check_writable(f).with_context(|| format!("`{flag}` {}", f.display()))?;
+        }
     }
     let stop = crate::interrupt::install();
     let opts = RunOptions {
@@ -46,25 +58,63 @@ pub(super) fn cmd_run_fleet(a: &RunArgs, path: &std::path::Path) -> anyhow::Resu
     let end = match res {
         Ok(end) => end,
         Err(SimError::Interrupted { t }) => {
-            errln!("interrupted at t = {t:.3} s");
+            errln!("interrupted at t = {t:.3} s: no recording or CSV written");
             return Ok(ExitCode::from(crate::interrupt::EXIT_INTERRUPTED));
         }
         Err(e) => {
             return Err(anyhow::Error::new(e).context(format!("scenario {}", path.display())));
         }
     };
+    write_files(a, &fleet, &traces, out_file.as_deref())?;
     let s = summarize(&fleet, a.plant.name(), &traces, &end, tol);
     if a.json {
         let mut v = serde_json::to_value(&s).context("a summary is numbers and text")?;
         if let Some(o) = v.as_object_mut() {
             o.insert("scenario".into(), fleet.name.clone().into());
             o.insert("model".into(), a.plant.name().into());
+            let rec = out_file.as_ref().map(|f| f.display().to_string());
+            o.insert("recording".into(), rec.into());
         }
         outln!("{}", serde_json::to_string(&v)?);
     } else {
         print_human(&fleet, &s);
+        if let Some(f) = &out_file {
+            outln!(
+                "  recording: {} (open with `rerun {}`)",
+                f.display(),
+                f.display()
+            );
+        }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The fleet's recording (`--out`, unless `--no-record`) and `--csv`: one
+/// file, a `robot` column first and `eta` last ([`trace_csv::FLEET_HEADER`]).
+fn write_files(
+    a: &RunArgs,
+    fleet: &Fleet,
+    traces: &[Trace],
+    out: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    if let Some(f) = out {
+        crate::io::rrd::fleet::write_fleet(f, fleet, a.plant, traces, a.pose_rate)
+            .with_context(|| format!("cannot record to {}", f.display()))?;
+    }
+    if let Some(csv) = &a.csv {
+        let rows: Vec<trace_csv::FleetRows<'_>> = fleet
+            .robots
+            .iter()
+            .zip(traces)
+            .map(|(r, t)| trace_csv::FleetRows {
+                name: &r.name,
+                theta_scale: r.theta_scale,
+                samples: &t.samples,
+            })
+            .collect();
+        trace_csv::write_fleet(csv, &rows)?;
+    }
+    Ok(())
 }
 
 /// The fleet's summary in words.

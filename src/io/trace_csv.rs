@@ -47,6 +47,47 @@ pub fn write(path: &Path, samples: &[Sample]) -> anyhow::Result<()> {
     w.commit()
 }
 
+/// The header of a fleet's trace: `robot`, [`COLUMNS`], then `eta`
+/// (η = θ / ℓ, the normalised path parameter the robots exchange).
+pub const FLEET_HEADER: &str = "robot,t,x,y,psi,theta,omega_s,v,omega,x_e,y_e,psi_e,zeta,W,eta";
+
+/// One robot of a fleet's trace: its name, ℓ (θ / ℓ = η) and its rows.
+#[derive(Debug, Clone, Copy)]
+pub struct FleetRows<'a> {
+    /// The robot's name (quoted in the file if it holds a comma or a quote).
+    pub name: &'a str,
+    /// ℓ: the period of a closed path, 1 on an open one.
+    pub theta_scale: f64,
+    /// Its samples.
+    pub samples: &'a [Sample],
+}
+
+/// Write a fleet's trace to one file: [`FLEET_HEADER`], then every robot's
+/// rows in turn (fleet order, then time), atomically.
+pub fn write_fleet(path: &Path, robots: &[FleetRows<'_>]) -> anyhow::Result<()> {
+    let mut w = crate::io::atomic_file::AtomicFile::create(path)?;
+    writeln!(w, "{FLEET_HEADER}")?;
+    for r in robots {
+        let name = if r.name.contains([',', '"', '\n', '\r']) {
+            format!("\"{}\"", r.name.replace('"', "\"\""))
+        } else {
+            r.name.to_owned()
+        };
+        for s in r.samples {
+            let mut line = name.clone();
+            for x in row(s)
+                .iter()
+                .chain(std::iter::once(&(s.control.theta / r.theta_scale)))
+            {
+                line.push(',');
+                line.push_str(&x.to_string());
+            }
+            writeln!(w, "{line}")?;
+        }
+    }
+    w.commit()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -54,5 +95,6 @@ mod tests {
     #[test]
     fn the_header_is_the_columns() {
         assert_eq!(HEADER, COLUMNS.join(","));
+        assert_eq!(FLEET_HEADER, format!("robot,{HEADER},eta"));
     }
 }

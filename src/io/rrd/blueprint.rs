@@ -129,6 +129,48 @@ pub(crate) fn overlay(title: &str) -> Blueprint {
 /// the 2D world beside tabs of plots, one plot per signal with every run in it
 /// (each run in its own colour), grouped like the single-run figures.
 pub(crate) fn runs_overlay(title: &str, runs: &[&str], wheels: bool) -> Blueprint {
+    world_beside(title, runs_tabs(runs, wheels))
+}
+
+/// Layout of a fleet run: the 2D world (every robot) beside a first tab
+/// "Coordination" (each η_i = θ_i / ℓ_i in one plot, the coordination error
+/// e(t) = max_ij |η_i − η_j| in another), then the robots' signals as in
+/// [`runs_overlay`], each robot in its colour.
+pub(crate) fn fleet(title: &str, robots: &[&str], wheels: bool) -> Blueprint {
+    let coordination: ContainerLike = Grid::new([
+        plot(
+            "Normalised path parameters η_i = θ_i / ℓ_i",
+            &["plots/coordination/eta/**".to_owned()],
+        ),
+        plot(
+            "Coordination error e = max_ij |η_i − η_j|",
+            &["plots/coordination/error".to_owned()],
+        ),
+    ])
+    .with_name("Coordination")
+    .with_grid_columns(1)
+    .into();
+    let mut tabs = vec![coordination];
+    tabs.extend(runs_tabs(robots, wheels));
+    world_beside(title, tabs)
+}
+
+/// The 2D world on the left, `tabs` on the right.
+fn world_beside(title: &str, tabs: Vec<ContainerLike>) -> Blueprint {
+    finish(
+        Horizontal::new([
+            Spatial2DView::new(title)
+                .with_origin("/")
+                .with_contents(["+ /world/**"])
+                .into(),
+            Tabs::new(tabs).into(),
+        ])
+        .with_column_shares([0.45, 0.55]),
+    )
+}
+
+/// One tab per group of signals, one plot per signal with every run in it.
+fn runs_tabs(runs: &[&str], wheels: bool) -> Vec<ContainerLike> {
     use super::series::{SERIES, WHEEL_SERIES};
     let every =
         |rel: &str| -> Vec<String> { runs.iter().map(|r| format!("plots/{r}/{rel}")).collect() };
@@ -160,18 +202,8 @@ pub(crate) fn runs_overlay(title: &str, runs: &[&str], wheels: bool) -> Blueprin
             add(group, s.path, s.name);
         }
     }
-    let tabs: Vec<ContainerLike> = groups
+    groups
         .into_iter()
         .map(|(name, views)| Grid::new(views).with_name(name).with_grid_columns(2).into())
-        .collect();
-    finish(
-        Horizontal::new([
-            Spatial2DView::new(title)
-                .with_origin("/")
-                .with_contents(["+ /world/**"])
-                .into(),
-            Tabs::new(tabs).into(),
-        ])
-        .with_column_shares([0.45, 0.55]),
-    )
+        .collect()
 }

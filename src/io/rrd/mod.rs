@@ -25,6 +25,7 @@
 
 use self::sdk as rerun;
 mod blueprint;
+pub mod fleet;
 mod read_back;
 pub mod sdk;
 mod series;
@@ -38,7 +39,7 @@ use rerun::archetypes::{LineStrips2D, Scalars, SeriesLines, TextLog, Transform3D
 use rerun::sink::{FileSink, GrpcSink, LogSink};
 use rerun::{Color, RecordingStream, RecordingStreamBuilder, TimeColumn};
 
-pub use read_back::{RecordingSummary, has_valid_footer, read_back};
+pub use read_back::{RecordingSummary, has_valid_footer, read_back, read_scalars};
 pub use writer::{SIM_TIME, STEP, TRAIL_MAX_POINTS, TRAIL_RATE_HZ};
 
 use crate::model::arena::Arena;
@@ -191,8 +192,15 @@ fn probe_viewer(url: &str, uri: &rerun::external::re_uri::ProxyUri) -> anyhow::R
 
 /// Static scene: the y-up half turn, the path and the arena.
 pub(crate) fn log_scene(rec: &RecordingStream, meta: &RecordMeta) -> anyhow::Result<()> {
-    // Rerun's 2D view draws y down and ignores a mirroring scale; a half turn
-    // about x maps y to −y as a proper rotation, so the world shows y up (REP 103).
+    log_y_up(rec)?;
+    log_path(rec, "world/path", &meta.path_points)?;
+    log_arena(rec, &meta.arena)
+}
+
+/// The static half turn on `world`: Rerun's 2D view draws y down and ignores
+/// a mirroring scale; a half turn about x maps y to −y as a proper rotation,
+/// so the world shows y up (REP 103).
+pub(crate) fn log_y_up(rec: &RecordingStream) -> anyhow::Result<()> {
     rec.log_static(
         "world",
         &Transform3D::from_rotation(rerun::RotationAxisAngle::new(
@@ -200,19 +208,28 @@ pub(crate) fn log_scene(rec: &RecordingStream, meta: &RecordMeta) -> anyhow::Res
             rerun::Angle::from_radians(std::f32::consts::PI),
         )),
     )?;
-    let path: Vec<[f32; 2]> = meta
-        .path_points
-        .iter()
-        .map(|p| [p[0] as f32, p[1] as f32])
-        .collect();
+    Ok(())
+}
+
+/// A path as a static grey line strip at `entity`.
+pub(crate) fn log_path(
+    rec: &RecordingStream,
+    entity: &str,
+    points: &[[f64; 2]],
+) -> anyhow::Result<()> {
+    let path: Vec<[f32; 2]> = points.iter().map(|p| [p[0] as f32, p[1] as f32]).collect();
     rec.log_static(
-        "world/path",
+        entity,
         &LineStrips2D::new([path])
             .with_colors([Color::from_rgb(120, 120, 120)])
             .with_radii([0.004]),
     )?;
-    let outlines: Vec<Vec<[f32; 2]>> = meta
-        .arena
+    Ok(())
+}
+
+/// The obstacles' outlines as static line strips at `world/arena`.
+pub(crate) fn log_arena(rec: &RecordingStream, arena: &Arena) -> anyhow::Result<()> {
+    let outlines: Vec<Vec<[f32; 2]>> = arena
         .obstacles
         .iter()
         .map(|o| {

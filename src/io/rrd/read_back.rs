@@ -140,3 +140,40 @@ pub fn read_back(path: &Path) -> anyhow::Result<RecordingSummary> {
     summary.last_scalar = latest.into_iter().map(|(k, (_, v))| (k, v)).collect();
     Ok(summary)
 }
+
+/// Every (sim_time \[ns\], scalar) row of the scalar entity `entity` (path
+/// without the leading slash) in a recording file, in time order.
+pub fn read_scalars(path: &Path, entity: &str) -> anyhow::Result<Vec<(i64, f64)>> {
+    let bytes =
+        std::fs::read(path).with_context(|| format!("cannot read recording {}", path.display()))?;
+    let stores = ChunkStore::from_rrd_reader(&ChunkStoreConfig::ALL_DISABLED, &mut &bytes[..])
+        .with_context(|| format!("cannot decode recording {}", path.display()))?;
+    let scalar = rerun::Scalars::descriptor_scalars().component;
+    let sim_time = rerun::TimelineName::from(SIM_TIME);
+    let mut rows = Vec::new();
+    for (_, store) in stores
+        .iter()
+        .filter(|(id, _)| id.kind() == StoreKind::Recording)
+    {
+        for chunk in store.iter_physical_chunks() {
+            let name = chunk.entity_path().to_string();
+            if name.trim_start_matches('/') != entity || chunk.is_static() {
+                continue;
+            }
+            let Some(times) = chunk.timelines().get(&sim_time) else {
+                continue;
+            };
+            for (t, values) in times
+                .times_raw()
+                .iter()
+                .zip(chunk.iter_component::<rerun::components::Scalar>(scalar))
+            {
+                if let Some(v) = values.as_slice().first() {
+                    rows.push((*t, v.0.0));
+                }
+            }
+        }
+    }
+    rows.sort_by_key(|r| r.0);
+    Ok(rows)
+}
