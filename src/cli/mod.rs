@@ -10,6 +10,7 @@ mod compare;
 mod coordination;
 mod fidelity;
 mod fleet;
+mod fleet_sweep;
 mod import;
 mod replay;
 #[cfg(feature = "ros2")]

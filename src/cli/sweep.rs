@@ -280,6 +280,9 @@ fn cmd_run(a: &SweepRunArgs) -> anyhow::Result<ExitCode> {
     // The whole sweep is validated here, before anything runs or is written
     // (a dry run of a large sweep, and --show-run, check its probes only).
     let spec = Spec::load(file)?;
+    if crate::studies::fleet_sweep::is_fleet_sweep(&spec) {
+        return super::fleet_sweep::cmd_sweep_fleet(a, &spec, shard, &pool);
+    }
     let check = if a.show_run.is_some() {
         Check::Probes
     } else if a.dry_run {

@@ -12,6 +12,8 @@ pub mod calibrate;
 pub mod compare;
 pub mod coordination;
 pub mod fidelity;
+pub mod fleet_heatmap;
+pub mod fleet_sweep;
 pub mod replay;
 #[cfg(feature = "ros2")]
 pub mod ros2_control;

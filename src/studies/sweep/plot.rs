@@ -951,7 +951,7 @@ fn draw_bars<DB: DrawingBackend>(
 }
 
 /// The colour bar beside a heatmap: viridis from `lo` to `hi` in 100 steps.
-fn draw_colour_bar<DB: DrawingBackend>(
+pub(crate) fn draw_colour_bar<DB: DrawingBackend>(
     bar: &DrawingArea<DB, Shift>,
     lo: f64,
     hi: f64,
@@ -987,7 +987,7 @@ fn draw_colour_bar<DB: DrawingBackend>(
 }
 
 /// Viridis (matplotlib's perceptually uniform map), nine stops, linear in between.
-fn viridis(t: f64) -> RGBColor {
+pub(crate) fn viridis(t: f64) -> RGBColor {
     const STOPS: [(u8, u8, u8); 9] = [
         (68, 1, 84),
         (71, 44, 122),
