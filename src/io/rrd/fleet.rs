@@ -118,6 +118,7 @@ pub fn stage_fleet(
                 lighten: false,
                 series_color: Some(color),
                 measurements: false,
+                controller: true,
             };
             super::write_plant(rec, &meta, style, &tr.samples)?;
             let eta: Vec<f64> = tr
