@@ -114,6 +114,9 @@ pub enum AnyPlant {
     KinematicFirmware(FirmwareDrive<Unicycle>),
     /// The twin behind its robot's `[firmware]`.
     TwinFirmware(Box<FirmwareDrive<crate::sim::plant::twin::Twin>>),
+    /// A twin in a fleet's shared rapier world: stepped with the world
+    /// ([`crate::sim::fleet::twin::SharedWorld`]), never alone.
+    Member(Box<crate::sim::fleet::twin::TwinMember>),
 }
 
 impl Clone for AnyPlant {
@@ -123,6 +126,7 @@ impl Clone for AnyPlant {
             AnyPlant::Twin(p) => AnyPlant::Twin(p.clone()),
             AnyPlant::KinematicFirmware(p) => AnyPlant::KinematicFirmware(p.clone()),
             AnyPlant::TwinFirmware(p) => AnyPlant::TwinFirmware(p.clone()),
+            AnyPlant::Member(p) => AnyPlant::Member(p.clone()),
         }
     }
 
@@ -159,15 +163,21 @@ impl AnyPlant {
     /// asset's nominal geometry, P at the initial pose, at rest. (Here, above
     /// both the plant and the scenario, so that neither imports the other.)
     fn twin(sc: &Scenario) -> anyhow::Result<crate::sim::plant::twin::Twin> {
-        use crate::sim::plant::twin::{CompileOptions, Twin, TwinModel, TwinStart};
+        use crate::sim::plant::twin::{Twin, TwinStart};
+        Twin::from_model(
+            std::sync::Arc::new(Self::twin_model(sc)?),
+            TwinStart::AtRest(sc.initial_pose),
+        )
+    }
+
+    /// The twin model of a scenario: its robot in its world, the odometry
+    /// with the asset's nominal geometry.
+    pub fn twin_model(sc: &Scenario) -> anyhow::Result<crate::sim::plant::twin::TwinModel> {
+        use crate::sim::plant::twin::{CompileOptions, TwinModel};
         let opts = CompileOptions {
             odometry_geometry: Some(sc.nominal_geometry.clone()),
         };
-        let model = TwinModel::compile(&sc.robot, &sc.env, &opts)?;
-        Twin::from_model(
-            std::sync::Arc::new(model),
-            TwinStart::AtRest(sc.initial_pose),
-        )
+        TwinModel::compile(&sc.robot, &sc.env, &opts)
     }
 
     /// The plant as the loop drives it.
@@ -177,6 +187,7 @@ impl AnyPlant {
             AnyPlant::Twin(p) => p.as_ref(),
             AnyPlant::KinematicFirmware(p) => p,
             AnyPlant::TwinFirmware(p) => p.as_ref(),
+            AnyPlant::Member(p) => p.as_ref(),
         }
     }
 
@@ -187,6 +198,7 @@ impl AnyPlant {
             AnyPlant::Twin(p) => p.as_mut(),
             AnyPlant::KinematicFirmware(p) => p,
             AnyPlant::TwinFirmware(p) => p.as_mut(),
+            AnyPlant::Member(p) => p.as_mut(),
         }
     }
 
@@ -194,7 +206,7 @@ impl AnyPlant {
     pub fn name(&self) -> &'static str {
         match self {
             AnyPlant::Kinematic(_) | AnyPlant::KinematicFirmware(_) => "kinematic (sampled)",
-            AnyPlant::Twin(_) | AnyPlant::TwinFirmware(_) => "dynamic",
+            AnyPlant::Twin(_) | AnyPlant::TwinFirmware(_) | AnyPlant::Member(_) => "dynamic",
         }
     }
 }
@@ -717,26 +729,50 @@ impl LoopState {
         stop: Option<&AtomicBool>,
         obs: &mut dyn Observer,
     ) -> Result<bool, SimError> {
-        let dt = self.clock.dt();
         // Bounded: k rises by one per pass and the run ends at n.
         loop {
-            for e in plant.drain_events() {
-                obs.event(&e);
-            }
-            if self.k >= self.n {
+            if !self.begin_step(plant, hold, stop, obs)? {
                 return Ok(false);
             }
-            if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-                return Err(SimError::Interrupted { t: self.t() });
-            }
-            hold(dt);
             plant.step();
-            self.k += 1;
-            self.measure(plant)?;
-            if self.ticker.fires(self.k) {
+            if self.end_step(plant)? {
                 return Ok(true);
             }
         }
+    }
+
+    /// Before a physics step: the plant's events out, then `false` if the
+    /// run's last step is reached, else the command held over the step
+    /// (`hold` sees its dt). `stop` ends the run with
+    /// [`SimError::Interrupted`]. [`LoopState::advance`] is
+    /// `begin_step`, the plant's step, [`LoopState::end_step`]; a fleet in one
+    /// world calls the two around the world's step.
+    pub fn begin_step(
+        &mut self,
+        plant: &mut dyn Plant,
+        hold: &mut dyn FnMut(f64),
+        stop: Option<&AtomicBool>,
+        obs: &mut dyn Observer,
+    ) -> Result<bool, SimError> {
+        for e in plant.drain_events() {
+            obs.event(&e);
+        }
+        if self.k >= self.n {
+            return Ok(false);
+        }
+        if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return Err(SimError::Interrupted { t: self.t() });
+        }
+        hold(self.clock.dt());
+        Ok(true)
+    }
+
+    /// After the plant's physics step: the loop one step on, the pose
+    /// measured; `true` if the controller updates at the new step.
+    pub fn end_step(&mut self, plant: &dyn Plant) -> Result<bool, SimError> {
+        self.k += 1;
+        self.measure(plant)?;
+        Ok(self.ticker.fires(self.k))
     }
 
     /// The plant's true pose at this step, checked, to the sensor.

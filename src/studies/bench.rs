@@ -566,7 +566,7 @@ impl BareRapier {
         if self.driven {
             // What a body driven by impulses costs rapier: its bookkeeping of
             // a body touched through the public API (no impulse here).
-            let rb = &mut self.world.bodies[self.world.chassis];
+            let rb = &mut self.world.bodies[self.world.chassis[0].body];
             rb.apply_impulse(Vector::ZERO, false);
         }
         self.stepper
@@ -581,7 +581,7 @@ impl BareRapier {
     pub fn driven(mut self, v: f64, omega: f64) -> Self {
         self.driven = true;
         let w = &mut self.world;
-        let rb = &mut w.bodies[w.chassis];
+        let rb = &mut w.bodies[w.chassis[0].body];
         let pos = *rb.position();
         let heading = pos.rotation.transform_vector(Vector::X);
         let linvel = heading * v + (rb.center_of_mass() - pos.translation).perp() * omega;
@@ -592,7 +592,7 @@ impl BareRapier {
 
     /// The chassis' pose.
     pub fn pose(&self) -> Pose {
-        let b = &self.world.bodies[self.world.chassis];
+        let b = &self.world.bodies[self.world.chassis[0].body];
         let p = b.position();
         Pose::new(p.translation.x, p.translation.y, p.rotation.angle())
     }

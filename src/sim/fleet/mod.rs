@@ -18,6 +18,7 @@
 pub mod metrics;
 pub mod run;
 pub mod spec;
+pub mod twin;
 
 use std::path::{Path as FsPath, PathBuf};
 

@@ -19,6 +19,7 @@ use crate::sim::controller::maneuvering::SpeedCorrection;
 use crate::sim::controller::{Controller, LawRunner};
 use crate::sim::coordination::links::{LinkCounts, Links};
 use crate::sim::coordination::sync_term;
+use crate::sim::fleet::twin::SharedWorld;
 use crate::sim::fleet::{Fleet, FleetRobot};
 use crate::sim::plant::DynamicSummary;
 use crate::sim::trace::{Event, EventKind, Observer, Trace};
@@ -43,6 +44,9 @@ pub struct FleetState<'f> {
     pub robots: Vec<RobotState<'f>>,
     /// The links between them.
     pub links: Links,
+    /// The twin fleet's one rapier world (`None` on the kinematic plant,
+    /// where each robot's plant steps alone).
+    world: Option<SharedWorld>,
 }
 
 /// How a fleet run ended: each robot's dynamic summary and the links' counts.
@@ -55,21 +59,30 @@ pub struct FleetEnd {
 }
 
 impl<'f> FleetState<'f> {
-    /// The fleet at t = 0 on the plant `kind` (the kinematic plant: the twin
-    /// fleet in one rapier world is not built yet), each sensor seeded with
-    /// its robot's seed (or `seed` for every robot).
+    /// The fleet at t = 0 on the plant `kind` (the twin: every robot in one
+    /// rapier world, [`SharedWorld`]; the kinematic plant: each robot's
+    /// unicycle), each sensor seeded with its robot's seed (or `seed` for
+    /// every robot).
     pub fn start(fleet: &'f Fleet, kind: PlantKind, seed: Option<u64>) -> Result<Self, SimError> {
-        if kind == PlantKind::Twin {
-            return Err(SimError::Setup(
-                "a fleet runs on the kinematic plant only, for now (the twin fleet, every robot in one rapier world, is not built yet): give --plant kinematic".into(),
-            ));
-        }
+        let (world, plants) = match kind {
+            PlantKind::Twin => {
+                let (w, plants) = SharedWorld::start(fleet)?;
+                (Some(w), plants)
+            }
+            PlantKind::Kinematic => {
+                let plants = fleet
+                    .robots
+                    .iter()
+                    .map(|r| AnyPlant::new(&r.scenario, kind));
+                (None, plants.collect::<Result<_, _>>()?)
+            }
+        };
         let robots = fleet
             .robots
             .iter()
-            .map(|r| {
+            .zip(plants)
+            .map(|(r, plant)| {
                 let sc = &r.scenario;
-                let plant = AnyPlant::new(sc, kind)?;
                 let mut lp = LoopState::start(sc, fleet.control_hz, seed.unwrap_or(sc.seed), None)?;
                 lp.measure(plant.as_plant())?;
                 Ok(RobotState {
@@ -83,6 +96,7 @@ impl<'f> FleetState<'f> {
         Ok(Self {
             robots,
             links: Links::new(&fleet.graph, &fleet.links),
+            world,
         })
     }
 
@@ -99,6 +113,9 @@ impl<'f> FleetState<'f> {
         if self.robots[0].lp.at_update() {
             self.update(fleet, traces)?;
         }
+        if self.world.is_some() {
+            return self.advance_together(stop, traces);
+        }
         let mut more = false;
         for (r, obs) in self.robots.iter_mut().zip(traces.iter_mut()) {
             let law = &mut r.law;
@@ -106,6 +123,42 @@ impl<'f> FleetState<'f> {
             more |= r.lp.advance(r.plant.as_plant_mut(), &mut hold, stop, obs)?;
         }
         Ok(more)
+    }
+
+    /// The robots of one world to the next common update, physics step by
+    /// physics step: each robot's loop before the step
+    /// ([`LoopState::begin_step`]), the world's one step, each loop after
+    /// it, as [`LoopState::advance`] does for a robot alone.
+    fn advance_together(
+        &mut self,
+        stop: Option<&std::sync::atomic::AtomicBool>,
+        traces: &mut [Trace],
+    ) -> Result<bool, SimError> {
+        let Some(world) = self.world.as_mut() else {
+            unreachable!("called for a fleet in one world");
+        };
+        // Bounded: each pass is one physics step, and every loop ends at
+        // the same last step.
+        loop {
+            let mut more = true;
+            for (r, obs) in self.robots.iter_mut().zip(traces.iter_mut()) {
+                let law = &mut r.law;
+                let mut hold = |dt| law.hold(dt);
+                more &=
+                    r.lp.begin_step(r.plant.as_plant_mut(), &mut hold, stop, obs)?;
+            }
+            if !more {
+                return Ok(false);
+            }
+            world.step(&mut self.robots);
+            let mut update = false;
+            for r in &mut self.robots {
+                update |= r.lp.end_step(r.plant.as_plant())?;
+            }
+            if update {
+                return Ok(true);
+            }
+        }
     }
 
     /// One common update: coordination terms, each robot's law, its row.

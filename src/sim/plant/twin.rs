@@ -35,12 +35,13 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
-use rapier2d_f64::math::Vector;
+use rapier2d_f64::math::{Pose as RapierPose, Vector};
+use rapier2d_f64::prelude::{IntegrationParameters, RigidBody};
 use serde::Deserialize;
 
 pub use loads::{LoadModel, NormalLoads, normal_loads};
 pub use motor::DcMotor;
-pub use world::{RapierWorld, TwinStepper, WorldTemplate};
+pub use world::{Chassis, RapierWorld, TwinStepper, WorldTemplate};
 
 use self::contact::{
     BodyVel, ContactSolution, FrictionLaw, WheelContact, caster_force, solve_wheels,
@@ -243,7 +244,7 @@ impl TwinModel {
         // plane), read off a world laid out once.
         let (inv_mass, inv_inertia) = {
             let (rw, _) = world.build(Pose::default())?;
-            let mp = rw.bodies[rw.chassis].mass_properties();
+            let mp = rw.bodies[rw.chassis[0].body].mass_properties();
             (mp.effective_inv_mass.x, mp.effective_world_inv_inertia)
         };
         let motor = DcMotor::from_robot(robot);
@@ -330,15 +331,65 @@ pub enum TwinStart {
 }
 
 /// Everything of a twin that changes while it runs (MuJoCo's mjData, Drake's
-/// Context), pure data: rapier's sets, the wheel spins, the speed loops'
-/// integrators, the odometry's pose, the event trackers, the events not yet
-/// drained and the run statistics. No constant (those are the
-/// [`TwinModel`]'s) and no workspace (that is the [`TwinStepper`]'s). A clone
-/// is a snapshot: the same state on the same model has the same future, bit
-/// for bit, whichever stepper steps it.
+/// Context), pure data: its rapier world ([`RapierWorld`]) and its robot's
+/// state ([`TwinRobot`], which it dereferences to for the robot's
+/// accessors). No constant (those are the [`TwinModel`]'s) and no workspace
+/// (that is the [`TwinStepper`]'s). A clone is a snapshot: the same state on
+/// the same model has the same future, bit for bit, whichever stepper steps it.
 #[derive(Clone)]
 pub struct TwinState {
     rw: RapierWorld,
+    robot: TwinRobot,
+}
+
+impl std::ops::Deref for TwinState {
+    type Target = TwinRobot;
+    fn deref(&self) -> &TwinRobot {
+        &self.robot
+    }
+}
+
+impl std::ops::DerefMut for TwinState {
+    fn deref_mut(&mut self) -> &mut TwinRobot {
+        &mut self.robot
+    }
+}
+
+/// What a robot's accessors read of its chassis body, as rapier left it
+/// after the last step (so that a robot in a shared world answers without
+/// the world).
+#[derive(Debug, Clone, Copy)]
+struct ChassisNow {
+    position: RapierPose,
+    linvel: Vector,
+    angvel: f64,
+    /// Velocity of P, world frame.
+    velocity_p: Vector,
+}
+
+impl ChassisNow {
+    fn of(rb: &RigidBody) -> Self {
+        ChassisNow {
+            position: *rb.position(),
+            linvel: rb.linvel(),
+            angvel: rb.angvel(),
+            velocity_p: rb.velocity_at_point(rb.position().translation),
+        }
+    }
+}
+
+/// One robot's state in a rapier world (alone in its own, [`TwinState`], or
+/// one of a fleet's in a shared one), pure data: its chassis' handles, the
+/// wheel spins, the speed loops' integrators, the odometry's pose, the event
+/// trackers, the events not yet drained and the run statistics. Stepped with
+/// its world by [`TwinStepper::step_robots`].
+#[derive(Clone)]
+pub struct TwinRobot {
+    chassis: Chassis,
+    body: ChassisNow,
+    /// The centre of mass' velocity before this step's forces, and which
+    /// wheels slide (from the forces to the books, across rapier's step).
+    pending: (Vector, [bool; 2]),
     /// Physics steps taken.
     k: u64,
     /// The next step on which the wheel-speed loop fires (step 0 always does).
@@ -393,11 +444,36 @@ pub struct TwinState {
 const _: fn() = || {
     fn send<T: Send + Clone>() {}
     send::<TwinState>();
+    send::<TwinRobot>();
 };
+
+/// The robots of one rapier world, each with its model, as
+/// [`TwinStepper::step_robots`] steps them: a lone twin's one, or a fleet's.
+pub trait WorldRobots {
+    /// How many robots.
+    fn count(&self) -> usize;
+    /// Robot `i`'s model and state.
+    fn robot(&mut self, i: usize) -> (&TwinModel, &mut TwinRobot);
+}
+
+impl WorldRobots for (&TwinModel, &mut TwinRobot) {
+    fn count(&self) -> usize {
+        1
+    }
+    fn robot(&mut self, _: usize) -> (&TwinModel, &mut TwinRobot) {
+        (self.0, &mut *self.1)
+    }
+}
 
 impl std::fmt::Debug for TwinState {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TwinState")
+        self.robot.fmt(f)
+    }
+}
+
+impl std::fmt::Debug for TwinRobot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TwinRobot")
             .field("step", &self.k)
             .field("pose", &self.pose())
             .field("omega", &self.omega)
@@ -418,9 +494,31 @@ impl TwinStepper {
     /// integrates them and resolves the arena's contacts, then the step's
     /// books (acceleration, wheel angles, collisions, slips).
     pub fn step(&mut self, model: &TwinModel, state: &mut TwinState) {
-        let (v_start, sliding) = state.apply_forces(model);
-        self.step_world(model.world.params(), &mut state.rw);
-        state.after_rapier(model, v_start, sliding);
+        let params = model.world.params();
+        self.step_robots(params, &mut state.rw, &mut (model, &mut state.robot));
+    }
+
+    /// Advance every robot of the world `rw` by one physics step of
+    /// `params`, together: each robot's forces first, on its own chassis
+    /// (loop, loads, spins, caster, wheel contacts), then one rapier step
+    /// integrates them all and resolves every contact (chassis against
+    /// chassis and against the arena), then each robot's books. The one
+    /// stepping path, of a lone twin ([`TwinStepper::step`]) and of a fleet.
+    pub fn step_robots(
+        &mut self,
+        params: &IntegrationParameters,
+        rw: &mut RapierWorld,
+        robots: &mut impl WorldRobots,
+    ) {
+        for i in 0..robots.count() {
+            let (m, r) = robots.robot(i);
+            r.apply_forces(m, rw);
+        }
+        self.step_world(params, rw);
+        for i in 0..robots.count() {
+            let (m, r) = robots.robot(i);
+            r.after_rapier(m, rw);
+        }
     }
 }
 
@@ -436,25 +534,44 @@ impl TwinState {
     /// its world out (primed by that layout: a new twin primes one pipeline,
     /// not two).
     pub fn with_stepper(model: &TwinModel, start: TwinStart) -> Result<(TwinState, TwinStepper)> {
+        let (TwinStart::AtRest(pose) | TwinStart::Moving { pose, .. }) = start;
+        let (mut rw, stepper) = model.world.build(pose)?;
+        let chassis = rw.chassis[0];
+        let robot = TwinRobot::start(model, &mut rw, chassis, start)?;
+        Ok((TwinState { rw, robot }, stepper))
+    }
+}
+
+impl TwinRobot {
+    /// Robot `chassis` of the world `rw` (laid out by a [`WorldTemplate`]
+    /// with P at `initial`), started as `start` says: at rest, or moving
+    /// (its chassis' velocity set in `rw`, an initial condition).
+    pub fn start(
+        m: &TwinModel,
+        rw: &mut RapierWorld,
+        chassis: Chassis,
+        start: TwinStart,
+    ) -> Result<TwinRobot> {
         match start {
-            TwinStart::AtRest(pose) => Self::at_rest(model, pose),
+            TwinStart::AtRest(pose) => Ok(Self::at_rest(m, rw, chassis, pose)),
             TwinStart::Moving { pose, v, omega } => {
                 if !(v.is_finite() && omega.is_finite()) {
                     bail!("initial velocity must be finite, got v = {v} m/s, ω = {omega} rad/s");
                 }
-                let (mut s, stepper) = Self::at_rest(model, pose)?;
-                s.start_moving(model, v, omega);
-                Ok((s, stepper))
+                let mut r = Self::at_rest(m, rw, chassis, pose);
+                r.start_moving(m, rw, v, omega);
+                Ok(r)
             }
         }
     }
 
-    fn at_rest(m: &TwinModel, initial: Pose) -> Result<(TwinState, TwinStepper)> {
-        let (rw, stepper) = m.world.build(initial)?;
+    fn at_rest(m: &TwinModel, rw: &RapierWorld, chassis: Chassis, initial: Pose) -> TwinRobot {
         let loads = m.load_model.static_loads();
         let n = m.obstacles;
-        let state = TwinState {
-            rw,
+        TwinRobot {
+            chassis,
+            body: ChassisNow::of(&rw.bodies[chassis.body]),
+            pending: (Vector::ZERO, [false; 2]),
             k: 0,
             next_loop_step: 0,
             loads,
@@ -489,19 +606,19 @@ impl TwinState {
             slip_steps: 0,
             max_lateral_slip: 0.0,
             min_wheel_load: loads.wheel[0].min(loads.wheel[1]),
-        };
-        Ok((state, stepper))
+        }
     }
 
     /// The chassis, wheels, encoders and loops of [`TwinStart::Moving`].
-    fn start_moving(&mut self, m: &TwinModel, v: f64, omega: f64) {
-        let rb = &mut self.rw.bodies[self.rw.chassis];
+    fn start_moving(&mut self, m: &TwinModel, rw: &mut RapierWorld, v: f64, omega: f64) {
+        let rb = &mut rw.bodies[self.chassis.body];
         let pos = *rb.position();
         let heading = pos.rotation.transform_vector(Vector::X);
         // v_com = v_P + ω × (com − P).
         let linvel = heading * v + (rb.center_of_mass() - pos.translation).perp() * omega;
         rb.set_linvel(linvel, true);
         rb.set_angvel(omega, true);
+        self.body = ChassisNow::of(rb);
         // Steady motion: the centre of mass accelerates centripetally, ω × v.
         self.accel = linvel.perp() * omega;
         let half = 0.5 * m.separation;
@@ -562,14 +679,13 @@ impl TwinState {
 
     /// True pose of P.
     pub fn pose(&self) -> Pose {
-        let p = self.rw.bodies[self.rw.chassis].position();
+        let p = &self.body.position;
         Pose::new(p.translation.x, p.translation.y, p.rotation.angle())
     }
 
     /// True velocity of P, world frame [m/s].
     pub fn velocity(&self) -> [f64; 2] {
-        let rb = &self.rw.bodies[self.rw.chassis];
-        let v = rb.velocity_at_point(rb.position().translation);
+        let v = self.body.velocity_p;
         [v.x, v.y]
     }
 
@@ -606,15 +722,13 @@ impl TwinState {
     /// Acceleration of the centre of mass over the last step, body frame
     /// (x forward, y left) [m/s²]: what the next step's loads use.
     pub fn body_accel(&self) -> [f64; 2] {
-        let rb = &self.rw.bodies[self.rw.chassis];
-        let t = rb.position().rotation.transform_vector(Vector::X);
+        let t = self.body.position.rotation.transform_vector(Vector::X);
         [self.accel.dot(t), self.accel.dot(t.perp())]
     }
 
     /// Kinetic energy of the chassis (translation and yaw) and the wheel spins \[J\].
     pub fn kinetic_energy(&self, m: &TwinModel) -> f64 {
-        let rb = &self.rw.bodies[self.rw.chassis];
-        let (v, w) = (rb.linvel(), rb.angvel());
+        let (v, w) = (self.body.linvel, self.body.angvel);
         0.5 * v.length_squared() / m.inv_mass
             + 0.5 * w * w / m.inv_inertia
             + 0.5 * m.spin_inertia * (self.omega[0] * self.omega[0] + self.omega[1] * self.omega[1])
@@ -632,7 +746,7 @@ impl TwinState {
 
     /// Yaw rate of the chassis [rad/s].
     pub fn yaw_rate(&self) -> f64 {
-        self.rw.bodies[self.rw.chassis].angvel()
+        self.body.angvel
     }
 
     /// Whole-run statistics so far.
@@ -666,7 +780,7 @@ impl TwinState {
     /// loop if it fires, the normal loads, the spins, the caster and the
     /// wheel contacts, their impulses applied to the chassis. Returns the
     /// centre of mass' velocity before them and which wheels slide.
-    fn apply_forces(&mut self, m: &TwinModel) -> (Vector, [bool; 2]) {
+    fn apply_forces(&mut self, m: &TwinModel, rw: &mut RapierWorld) {
         if self.k == self.next_loop_step {
             self.loop_update(m);
             self.next_loop_step = m.loop_ticker.next_after(self.k);
@@ -676,7 +790,7 @@ impl TwinState {
         self.loads = loads;
         self.record_lift(m, lifted);
         self.drive_spins(m);
-        let rb = &self.rw.bodies[self.rw.chassis];
+        let rb = &rw.bodies[self.chassis.body];
         let pos = *rb.position();
         let v_start = rb.linvel();
         let mut body = BodyVel {
@@ -718,20 +832,22 @@ impl TwinState {
             linear += p;
             angular += (c.point - body.com).perp_dot(p);
         }
-        let rb = &mut self.rw.bodies[self.rw.chassis];
+        let rb = &mut rw.bodies[self.chassis.body];
         rb.apply_impulse(linear, false);
         rb.apply_torque_impulse(angular, false);
-        (v_start, sol.sliding)
+        self.pending = (v_start, sol.sliding);
     }
 
     /// The last part of a step, after rapier's: the acceleration, the wheel
     /// angles, the arena contacts, the slips, the step count.
-    fn after_rapier(&mut self, m: &TwinModel, v_start: Vector, sliding: [bool; 2]) {
-        self.accel = (self.rw.bodies[self.rw.chassis].linvel() - v_start) / m.dt;
+    fn after_rapier(&mut self, m: &TwinModel, rw: &RapierWorld) {
+        let (v_start, sliding) = self.pending;
+        self.body = ChassisNow::of(&rw.bodies[self.chassis.body]);
+        self.accel = (self.body.linvel - v_start) / m.dt;
         for i in 0..2 {
             self.angle[i] += self.omega[i] * m.dt;
         }
-        self.detect_collisions(m);
+        self.detect_collisions(m, rw);
         self.record_slip(m, sliding);
         self.k += 1;
     }
@@ -842,7 +958,7 @@ impl TwinState {
 
     /// Chassis–arena contacts after the rapier step; records contact starts
     /// (a contact broken for less than [`CONTACT_RELEASE_S`] continues its episode).
-    fn detect_collisions(&mut self, m: &TwinModel) {
+    fn detect_collisions(&mut self, m: &TwinModel, w: &RapierWorld) {
         if self.touching.is_empty() {
             return;
         }
@@ -852,10 +968,10 @@ impl TwinState {
                 *apart += 1;
             }
         }
-        let w = &self.rw;
         let t_ns = m.clock.t_ns(self.k + 1);
-        for pair in w.narrow_phase.contact_pairs_with(self.rw.chassis_collider) {
-            let other = if pair.collider1 == self.rw.chassis_collider {
+        let own = self.chassis.collider;
+        for pair in w.narrow_phase.contact_pairs_with(own) {
+            let other = if pair.collider1 == own {
                 pair.collider2
             } else {
                 pair.collider1
@@ -1145,7 +1261,7 @@ mod tests {
     fn rapier_mass_properties_are_the_assets() {
         let robot = Robot::garcia();
         let twin = Twin::new(&robot, &TwinEnv::default(), Pose::new(1.0, 2.0, 0.5)).unwrap();
-        let rb = &twin.state.rw.bodies[twin.state.rw.chassis];
+        let rb = &twin.state.rw.bodies[twin.state.rw.chassis[0].body];
         assert!((rb.mass() - robot.inertia.mass).abs() < 1e-12);
         let mp = rb.mass_properties();
         assert!((mp.effective_world_inv_inertia - 1.0 / robot.inertia.yaw_inertia).abs() < 1e-9);
@@ -1200,12 +1316,13 @@ mod tests {
                 .unprimed(start)
                 .unwrap();
             plain.state.rw = rw;
+            plain.state.robot.chassis = plain.state.rw.chassis[0];
             plain.stepper = Some(stepper);
             {
                 // The same initial motion in the unprimed world.
                 let (a, b) = (
-                    &primed.state.rw.bodies[primed.state.rw.chassis],
-                    plain.state.rw.chassis,
+                    &primed.state.rw.bodies[primed.state.rw.chassis[0].body],
+                    plain.state.rw.chassis[0].body,
                 );
                 let (v, w) = (a.linvel(), a.angvel());
                 let rb = &mut plain.state.rw.bodies[b];

@@ -33,10 +33,17 @@ pub struct RapierWorld {
     pub impulse_joints: ImpulseJointSet,
     pub multibody_joints: MultibodyJointSet,
     pub soft_bodies: SoftBodySet,
+    /// Each robot's chassis, in the order laid out (one for a lone twin).
+    pub chassis: Vec<Chassis>,
+}
+
+/// One robot's chassis in a [`RapierWorld`]: its body and its collider.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chassis {
     /// The chassis' body.
-    pub chassis: RigidBodyHandle,
+    pub body: RigidBodyHandle,
     /// The chassis' collider (its footprint).
-    pub chassis_collider: ColliderHandle,
+    pub collider: ColliderHandle,
 }
 
 /// What steps a [`RapierWorld`]: rapier's physics pipeline and CCD solver,
@@ -159,21 +166,36 @@ impl WorldTemplate {
     /// that laid it out (its pipeline primed by the layout, so that a new
     /// twin needs no second priming).
     pub fn build(&self, initial: Pose) -> Result<(RapierWorld, TwinStepper)> {
-        self.build_primed(initial, true)
+        self.lay_out(&[(self, initial)], true)
+    }
+
+    /// A new world of several robots: each chassis of `robots` (its
+    /// template's body and collider) at its pose, in that order, then this
+    /// template's arena once; this template's integration parameters. With
+    /// one robot, the world [`WorldTemplate::build`] lays out, bit for bit.
+    pub fn build_fleet(
+        &self,
+        robots: &[(&WorldTemplate, Pose)],
+    ) -> Result<(RapierWorld, TwinStepper)> {
+        self.lay_out(robots, true)
     }
 
     /// The same world without [`prime_joint_buffers`] (for the test that the
     /// priming changes nothing).
     #[cfg(test)]
     pub fn unprimed(&self, initial: Pose) -> Result<(RapierWorld, TwinStepper)> {
-        self.build_primed(initial, false)
+        self.lay_out(&[(self, initial)], false)
     }
 
     /// The layout in a `PhysicsWorld`, rapier's bundle of sets and
     /// workspace, then taken apart: its sets are the state, its pipeline and
     /// CCD solver the stepper.
-    fn build_primed(&self, initial: Pose, prime: bool) -> Result<(RapierWorld, TwinStepper)> {
-        if !initial.is_finite() {
+    fn lay_out(
+        &self,
+        robots: &[(&WorldTemplate, Pose)],
+        prime: bool,
+    ) -> Result<(RapierWorld, TwinStepper)> {
+        if let Some((_, initial)) = robots.iter().find(|(_, p)| !p.is_finite()) {
             bail!("initial pose must be finite, got {initial:?}");
         }
         let mut world = PhysicsWorld::new();
@@ -182,12 +204,18 @@ impl WorldTemplate {
         if prime {
             prime_joint_buffers(&mut world);
         }
-        let body = self
-            .body
-            .clone()
-            .translation(Vector::new(initial.x, initial.y))
-            .rotation(initial.psi);
-        let (chassis, chassis_collider) = world.insert(body, self.collider.clone());
+        let chassis = robots
+            .iter()
+            .map(|(t, initial)| {
+                let body = t
+                    .body
+                    .clone()
+                    .translation(Vector::new(initial.x, initial.y))
+                    .rotation(initial.psi);
+                let (body, collider) = world.insert(body, t.collider.clone());
+                Chassis { body, collider }
+            })
+            .collect();
         for c in &self.obstacles {
             world.insert_collider(c.clone(), None);
         }
@@ -217,7 +245,6 @@ impl WorldTemplate {
             multibody_joints,
             soft_bodies,
             chassis,
-            chassis_collider,
         };
         let stepper = TwinStepper {
             pipeline: physics_pipeline,
