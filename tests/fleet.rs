@@ -447,17 +447,22 @@ fn run_json_on_a_fleet_has_every_robot_and_the_coordination_keys() {
     assert_eq!(v["duration_s"], serde_json::Value::Null);
     assert_eq!(robots[0]["duration_s"], 8.0);
     // The default plant, the twin: every robot in one rapier world.
-    let twin = json_of(bin().arg("run").arg(&path).args([
-        "--json",
-        "--no-record",
-        "--duration",
-        "8",
-    ]));
+    let twin =
+        json_of(
+            bin()
+                .arg("run")
+                .arg(&path)
+                .args(["--json", "--no-record", "--duration", "8"]),
+        );
     assert_eq!(twin["model"], "dynamic");
     assert_eq!(v["model"], "kinematic");
     let robots = twin["robots"].as_array().unwrap();
     assert_eq!(robots.len(), 3);
-    assert!(robots[2]["energy_j"].as_f64().is_some_and(|e| e > 0.0), "{}", robots[2]);
+    assert!(
+        robots[2]["energy_j"].as_f64().is_some_and(|e| e > 0.0),
+        "{}",
+        robots[2]
+    );
 }
 
 /// The fleet's state is a snapshot: cloned halfway through a coordinated
