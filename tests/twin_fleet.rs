@@ -320,3 +320,93 @@ fn robots_against_the_arena_wall_stop_by_contact() {
         assert_eq!(s.dynamic_summary(m).collisions.len(), 1, "robot {i}");
     }
 }
+
+/// One row of the generated table: its cells.
+fn cells(line: &str) -> Vec<String> {
+    line.trim_matches('|')
+        .split('|')
+        .map(|c| c.trim().to_string())
+        .collect()
+}
+
+/// The twin-against-kinematic table of docs/validation.md is current: the
+/// kinematic rows exactly, the twin rows within a tolerance (the twin's wheel
+/// dynamics may be refined: e within 0.01, settling within 0.5 s, distance
+/// within 2 cm); with `GARCIA_TWIN_UPDATE_DOCS=1` the test rewrites it. And
+/// the oracle the table shows: on each shipped fleet the twin comes abreast
+/// as the kinematic fleet does (final e below 0.05 on both, settling within
+/// 1 s of each other), and neither lets two footprints overlap.
+#[test]
+fn the_twin_against_kinematic_table() {
+    use garcia_twin::io::{atomic_file, markdown};
+    use garcia_twin::studies::fleet_plants::{
+        FLEET_PLANT_TABLE_BEGIN, FLEET_PLANT_TABLE_END, rows, shipped, table,
+    };
+    let files = shipped(&root()).unwrap();
+    assert!(!files.is_empty());
+    let got = rows(&files).unwrap();
+    for pair in got.chunks(2) {
+        let (twin, kin) = (&pair[0].summary, &pair[1].summary);
+        assert_eq!(pair[0].plant, PlantKind::Twin);
+        assert!(twin.coordination_error_final < 0.05, "{twin:?}");
+        assert!(kin.coordination_error_final < 0.05, "{kin:?}");
+        let (ts, ks) = (
+            twin.fleet_settling_time_s.unwrap(),
+            kin.fleet_settling_time_s.unwrap(),
+        );
+        assert!(
+            (ts - ks).abs() < 1.0,
+            "settling: twin {ts} s, kinematic {ks} s"
+        );
+        assert_eq!(twin.footprint_overlap_updates, 0);
+        assert_eq!(kin.footprint_overlap_updates, 0);
+    }
+    let fresh = table(&got);
+    let path = root().join("docs/validation.md");
+    let text = std::fs::read_to_string(&path).unwrap();
+    if std::env::var_os("GARCIA_TWIN_UPDATE_DOCS").is_some() {
+        let new = markdown::replace_between(
+            &text,
+            FLEET_PLANT_TABLE_BEGIN,
+            FLEET_PLANT_TABLE_END,
+            &fresh,
+        )
+        .unwrap();
+        atomic_file::write(&path, new.as_bytes()).unwrap();
+        return;
+    }
+    let current = markdown::between(&text, FLEET_PLANT_TABLE_BEGIN, FLEET_PLANT_TABLE_END).unwrap();
+    let stale = "docs/validation.md: the twin-against-kinematic fleet table is stale; \
+                 GARCIA_TWIN_UPDATE_DOCS=1 cargo test --release --test twin_fleet the_twin_against_kinematic_table rewrites it";
+    let (doc, new): (Vec<_>, Vec<_>) = (
+        current
+            .lines()
+            .filter(|l| l.starts_with("| "))
+            .skip(1)
+            .map(cells)
+            .collect(),
+        fresh
+            .lines()
+            .filter(|l| l.starts_with("| "))
+            .skip(1)
+            .map(cells)
+            .collect(),
+    );
+    assert_eq!(doc.len(), new.len(), "{stale}");
+    // Columns: scenario, plant, e final, e max, e rms, settling, distance, overlaps.
+    let tolerance = [0.0, 0.0, 0.01, 0.05, 0.01, 0.5, 0.02, 0.0];
+    for (d, n) in doc.iter().zip(&new) {
+        assert_eq!(d[..2], n[..2], "{stale}");
+        if n[1] == "kinematic" {
+            assert_eq!(d, n, "{stale}");
+            continue;
+        }
+        for k in 2..n.len() {
+            let (a, b) = (d[k].parse::<f64>(), n[k].parse::<f64>());
+            match (a, b) {
+                (Ok(a), Ok(b)) => assert!((a - b).abs() <= tolerance[k], "{stale}: {d:?} vs {n:?}"),
+                _ => assert_eq!(d[k], n[k], "{stale}"),
+            }
+        }
+    }
+}

@@ -12,6 +12,7 @@ pub mod calibrate;
 pub mod compare;
 pub mod coordination;
 pub mod fidelity;
+pub mod fleet_plants;
 pub mod replay;
 #[cfg(feature = "ros2")]
 pub mod ros2_control;
