@@ -109,6 +109,18 @@ fn print_physics(sc: &Scenario, repeat: u32) -> anyhow::Result<()> {
         us(st.snapshot_s),
         st.snapshot_s / st.original_s
     );
+    let counts = [1, 8, 64];
+    let per = bench::fleet_world_step(sc, &counts, repeat)?;
+    println!(
+        "  fleet in one rapier world, per robot-step: {}  (64 robots {:.2}× one; target ≤ 1.5×)",
+        counts
+            .iter()
+            .zip(&per)
+            .map(|(n, t)| format!("{n} robots {:.2} µs", us(*t)))
+            .collect::<Vec<_>>()
+            .join(", "),
+        per[2] / per[0]
+    );
     let [t_compile, t_start, t_clone, t_stepper] = bench::construction(sc, 200)?;
     println!(
         "  twin model compile {:.1} µs, state start {:.1} µs, state clone {:.1} µs, stepper {:.1} µs  (fastest of 200; a physics step {:.2} µs)",

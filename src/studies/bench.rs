@@ -20,7 +20,10 @@ use crate::model::geometry::Pose;
 use crate::model::robot::Robot;
 use crate::sim::closed_loop::{PlantKind, RunOptions};
 use crate::sim::plant::kinematic::unicycle_exact;
-use crate::sim::plant::twin::{RapierWorld, TwinEnv, TwinStepper, WorldTemplate};
+use crate::sim::plant::twin::{
+    CompileOptions, RapierWorld, TwinEnv, TwinModel, TwinRobot, TwinStart, TwinStepper,
+    WorldRobots, WorldTemplate,
+};
 use crate::sim::plant::{Plant, PlantCommand};
 use crate::sim::scenario::{ControlRate, Scenario};
 use crate::sim::trace::{Observer, Tee, Trace};
@@ -179,6 +182,71 @@ pub fn physics_step(sc: &Scenario, repeat: u32) -> anyhow::Result<StepTimes> {
         chunks,
         chunk,
     })
+}
+
+/// `n` twins of one model in one rapier world, driven on circles (wheel
+/// set-points 4 and 5 rad/s) from a grid 2 m apart (circles of 0.8 m radius:
+/// no contact), as a fleet steps them ([`TwinStepper::step_robots`]).
+struct FleetWorld {
+    model: TwinModel,
+    robots: Vec<TwinRobot>,
+}
+
+impl WorldRobots for FleetWorld {
+    fn count(&self) -> usize {
+        self.robots.len()
+    }
+    fn robot(&mut self, i: usize) -> (&TwinModel, &mut TwinRobot) {
+        (&self.model, &mut self.robots[i])
+    }
+}
+
+/// Time per robot-step \[s\] of each count of `counts` robots in one rapier
+/// world (the twin's physics step of every robot, one rapier step), fastest
+/// of interleaved chunks of 500 steps (`repeat` rounds of 4 chunks each).
+pub fn fleet_world_step(sc: &Scenario, counts: &[usize], repeat: u32) -> anyhow::Result<Vec<f64>> {
+    let mut worlds = Vec::new();
+    for &n in counts {
+        let model = TwinModel::compile(&sc.robot, &sc.env, &CompileOptions::default())?;
+        let side = (n as f64).sqrt().ceil() as usize;
+        let poses: Vec<Pose> = (0..n)
+            .map(|i| Pose::new(2.0 * (i % side) as f64, 2.0 * (i / side) as f64, 0.0))
+            .collect();
+        let layout: Vec<_> = poses.iter().map(|&p| (model.world(), p)).collect();
+        let (mut rw, stepper) = model.world().build_fleet(&layout)?;
+        let cmd = PlantCommand {
+            v: 0.0,
+            omega: 0.0,
+            wheel_speeds: [4.0, 5.0],
+        };
+        let mut robots = Vec::with_capacity(n);
+        for (i, &p) in poses.iter().enumerate() {
+            let chassis = rw.chassis[i];
+            let mut r = TwinRobot::start(&model, &mut rw, chassis, TwinStart::AtRest(p))?;
+            r.set_command(&model, &cmd);
+            robots.push(r);
+        }
+        worlds.push((FleetWorld { model, robots }, rw, stepper));
+    }
+    let chunk = 500;
+    let mut best = vec![f64::INFINITY; counts.len()];
+    for _ in 0..4 * repeat.max(1) {
+        for ((fw, rw, stepper), b) in worlds.iter_mut().zip(&mut best) {
+            let params = *fw.model.world().params();
+            let t = Instant::now();
+            for _ in 0..chunk {
+                stepper.step_robots(&params, rw, fw);
+            }
+            *b = b.min(t.elapsed().as_secs_f64() / (chunk * fw.robots.len()) as f64);
+        }
+    }
+    std::hint::black_box(
+        worlds
+            .iter()
+            .map(|w| w.0.robots[0].pose())
+            .collect::<Vec<_>>(),
+    );
+    Ok(best)
 }
 
 /// What a twin costs to make, fastest of `n` \[s\]: compiling its model
