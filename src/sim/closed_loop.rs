@@ -116,7 +116,7 @@ pub enum AnyPlant {
     TwinFirmware(Box<FirmwareDrive<crate::sim::plant::twin::Twin>>),
     /// A twin in a fleet's shared rapier world: stepped with the world
     /// ([`crate::sim::fleet::twin::SharedWorld`]), never alone.
-    Member(Box<crate::sim::fleet::twin::TwinMember>),
+    Member(Box<crate::sim::plant::twin::TwinMember>),
 }
 
 impl Clone for AnyPlant {

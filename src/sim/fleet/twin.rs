@@ -19,74 +19,12 @@ use std::sync::Arc;
 
 use rapier2d_f64::prelude::IntegrationParameters;
 
-use crate::model::geometry::Pose;
 use crate::sim::closed_loop::{AnyPlant, SimError};
 use crate::sim::fleet::Fleet;
 use crate::sim::fleet::run::RobotState;
 use crate::sim::plant::twin::{
-    RapierWorld, TwinModel, TwinRobot, TwinStart, TwinStepper, WorldRobots,
+    RapierWorld, TwinMember, TwinModel, TwinRobot, TwinStart, TwinStepper, WorldRobots,
 };
-use crate::sim::plant::{DynamicSummary, Plant, PlantCommand};
-use crate::sim::trace::{Event, WheelSignals};
-
-/// One robot of a twin fleet as the sampled loop sees it: its compiled
-/// model (shared by its clones) and its state in the shared world. Its
-/// accessors read what the last world step left; it is stepped only with
-/// its world ([`SharedWorld::step`]).
-#[derive(Debug, Clone)]
-pub struct TwinMember {
-    model: Arc<TwinModel>,
-    robot: TwinRobot,
-}
-
-impl TwinMember {
-    /// The compiled model.
-    pub fn model(&self) -> &Arc<TwinModel> {
-        &self.model
-    }
-
-    /// The robot's state in the shared world.
-    pub fn robot(&self) -> &TwinRobot {
-        &self.robot
-    }
-}
-
-impl Plant for TwinMember {
-    fn set_command(&mut self, cmd: &PlantCommand) {
-        self.robot.set_command(&self.model, cmd);
-    }
-
-    /// A member moves only with its world: the fleet steps the world
-    /// ([`SharedWorld::step`]) and never a member alone, which would step
-    /// none of the other robots' forces and no contact.
-    fn step(&mut self) {
-        unreachable!("a robot of a shared rapier world is stepped with its world, never alone");
-    }
-
-    fn pose(&self) -> Pose {
-        self.robot.pose()
-    }
-
-    fn velocity(&self) -> [f64; 2] {
-        self.robot.velocity()
-    }
-
-    fn odometry(&self) -> Option<Pose> {
-        Some(self.robot.odometry())
-    }
-
-    fn wheels(&self) -> Option<WheelSignals> {
-        Some(self.robot.wheels())
-    }
-
-    fn drain_events(&mut self) -> Vec<Event> {
-        self.robot.drain_events()
-    }
-
-    fn dynamic_summary(&self) -> Option<DynamicSummary> {
-        Some(self.robot.dynamic_summary(&self.model))
-    }
-}
 
 /// The rapier world a twin fleet shares (the state: rapier's sets) and the
 /// stepper that steps it (working memory: a clone brings none and primes

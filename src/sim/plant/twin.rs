@@ -26,6 +26,7 @@ mod contact;
 mod coulomb;
 mod energy;
 mod loads;
+mod member;
 mod motor;
 mod steady;
 mod wheel_loop;
@@ -40,6 +41,7 @@ use rapier2d_f64::prelude::{IntegrationParameters, RigidBody};
 use serde::Deserialize;
 
 pub use loads::{LoadModel, NormalLoads, normal_loads};
+pub use member::TwinMember;
 pub use motor::DcMotor;
 pub use world::{Chassis, RapierWorld, TwinStepper, WorldTemplate};
 
