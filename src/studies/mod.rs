@@ -13,6 +13,7 @@ pub mod compare;
 pub mod coordination;
 pub mod fidelity;
 pub mod fleet_heatmap;
+pub mod fleet_plants;
 pub mod fleet_sweep;
 pub mod replay;
 #[cfg(feature = "ros2")]
