@@ -553,7 +553,8 @@ fn a_considered_gearbox_carries_the_bias_no_segment_shows() {
     // A gearbox 25 % less efficient than the asset's: the wheel torque goes
     // as η/R, so the fitted resistance is biased upward alike in every
     // segment, which the jackknife (the spread between segments) does not
-    // measure. Considering the efficiency at the asset's value with
+    // measure (here it is wide enough anyway: see below). Considering the
+    // efficiency at the asset's value with
     // σ = 0.126 (its RMS error in the coverage study) must widen the
     // resistance's ± to hold the truth, and widen the separation's, which
     // the gearbox barely moves, by little.
@@ -593,10 +594,17 @@ fn a_considered_gearbox_carries_the_bias_no_segment_shows() {
     assert_eq!((sep0.fitted, r0.fitted), (sep.fitted, r.fitted));
     assert!(r0.std_consider.is_none() && plain.considered.is_empty());
     let (err, s0, s) = ((r.fitted - 4.4).abs(), r0.std.unwrap(), r.std.unwrap());
-    // Biased upward by the gearbox, by more than the jackknife's own std.
+    // Biased upward by the gearbox, by more than the noise can explain. It
+    // was by more than the jackknife's own std too (0.519 Ω against less)
+    // until the motor was coupled to its wheel contact (ed7312c): since, the
+    // fit's sensitivity to η is a third of what it was (S δη 0.154 Ω, was
+    // 0.536) and the bias follows it, R = 4.584 Ω: +0.184 against the
+    // jackknife's ± 0.244 and the noise-only ± 0.076, so here the jackknife
+    // happens to cover it and only the noise-only interval shows it.
+    let noise = 1.96 * r0.std_noise_only.unwrap();
     assert!(
-        r.fitted > 4.4 && err > s0,
-        "R {} ± {s0}\n{report}",
+        r.fitted > 4.4 && err > noise,
+        "R {} ± {s0}, noise only ± {noise}\n{report}",
         r.fitted
     );
     assert!(err <= 1.96 * s, "error {err} vs ± {s}\n{report}");
@@ -779,41 +787,62 @@ fn calibrate_input_checks_name_the_file_and_the_shortest_horizon() {
 
 /// The twin's own noise-free log of the paper's run (the README's `run
 /// --log` and `calibrate`), fitted from the very parameters that made it,
-/// stays at them: B and R within 0.1 % and within their reported 95 %
-/// intervals. Before the restarts' burn-in started on the wheel-speed
-/// loop's grid, R moved by −0.53 % (4.000 → 3.979 Ω) and B by −0.006 %,
-/// with 0.09 mm of replay error at the true parameters. Not exactly at them:
-/// the whole log replays exactly, but a restart cannot know the encoders'
-/// phase within a tick (0.05 mm over the 3 s segments), which R, seen only
-/// through the speed loop, absorbs at the 1e-4 level.
+/// stays at them, on the exhaustive path (the default) and the fast one.
+///
+/// With ideal encoders a restart's burn-in reproduces the run that made the
+/// log: the 1 s and 3 s replay windows err by 0.0018 and 0.0067 mm RMS at
+/// the true parameters (`run --log`, `replay --horizons 1,3` on an asset
+/// without `encoder_ticks_per_rev`), and the fit ends at B 0.177800 m and R
+/// 4.00104 Ω (+0.026 %): within 0.1 % and within the reported 95 %
+/// intervals.
+///
+/// With the asset's 2048-tick encoders a restart cannot know the encoders'
+/// phase within a tick, and the speed loop's ±1-tick limit cycle keeps it:
+/// the windows' floor, not a model error. The coupled step no longer loses
+/// ~11 % of the torque that damped that cycle (it dithers 1.6 % of v, was
+/// 1.3 %), so the floor grew: 1 s windows 0.053 → 0.089 mm RMS, 3 s 0.143 →
+/// 0.215 mm (base binary 9b596d2 against ed7312c and after), and R, seen
+/// only through the speed loop, absorbs it: 4.0154 Ω (+0.39 %, was within
+/// 0.02 %; −0.53 % before the burn-in started on the loop's grid), B
+/// 0.177801 m (+6e-6). Bounded here at 1 % and 1e-4.
 #[test]
 fn the_twins_own_log_is_fitted_back_to_the_parameters_that_made_it() {
-    let log = twin_log(&paper(), 0);
-    let asset = root().join("assets/garcia.toml");
-    let start = ReplaySpec::from_scenario(&replay::default_scenario(&asset).unwrap());
-    let keys = parse_keys(&["wheel_separation,motor.resistance".into()]).unwrap();
-    // The exhaustive path (the default) and the fast one alike.
-    for exhaustive in [true, false] {
-        let opts = Options {
-            exhaustive,
-            ..Options::default()
-        };
-        let (cal, _) =
-            calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts).unwrap();
-        let report = cal.human();
-        assert_eq!(cal.search.starts_with("fast"), !exhaustive, "{report}");
-        for p in &cal.parameters {
-            assert!(p.identifiable, "{report}");
-            assert!((p.fitted / p.start - 1.0).abs() < 1e-3, "{report}");
-            let std = p.std.expect("a standard deviation");
-            assert!((p.fitted - p.start).abs() <= 1.96 * std, "{report}");
+    // (encoder ticks, bound on |fitted/start − 1| for B and for R, on the
+    // replay error before the fit [m]).
+    let cases = [
+        (None, [1e-3, 1e-3], 1e-5),
+        (Some(2048), [1e-4, 1e-2], 1.2e-4),
+    ];
+    for (ticks, bounds, floor) in cases {
+        let mut sc = paper();
+        sc.robot.wheel_speed_loop.encoder_ticks_per_rev = ticks;
+        let log = twin_log(&sc, 0);
+        let asset = root().join("assets/garcia.toml");
+        let mut start = ReplaySpec::from_scenario(&replay::default_scenario(&asset).unwrap());
+        start.robot.wheel_speed_loop.encoder_ticks_per_rev = ticks;
+        let keys = parse_keys(&["wheel_separation,motor.resistance".into()]).unwrap();
+        for exhaustive in [true, false] {
+            let opts = Options {
+                exhaustive,
+                ..Options::default()
+            };
+            let (cal, _) =
+                calibrate::calibrate(std::slice::from_ref(&log), &start, &keys, opts).unwrap();
+            let report = format!("encoder ticks {ticks:?}\n{}", cal.human());
+            assert_eq!(cal.search.starts_with("fast"), !exhaustive, "{report}");
+            for (p, bound) in cal.parameters.iter().zip(bounds) {
+                assert!(p.identifiable, "{report}");
+                assert!((p.fitted / p.start - 1.0).abs() < bound, "{report}");
+                let std = p.std.expect("a standard deviation");
+                assert!((p.fitted - p.start).abs() <= 1.96 * std, "{report}");
+            }
+            // The restarts' floor, not a model error: before the fit and after it.
+            assert!(cal.before.rms_position_m < floor, "{report}");
+            assert!(
+                cal.after.rms_position_m <= cal.before.rms_position_m * 1.001,
+                "{report}"
+            );
         }
-        // The restarts' floor, not a model error: before the fit and after it.
-        assert!(cal.before.rms_position_m < 7e-5, "{report}");
-        assert!(
-            cal.after.rms_position_m <= cal.before.rms_position_m * 1.001,
-            "{report}"
-        );
     }
 }
 
