@@ -187,8 +187,12 @@ fn run_bag_stamps_mocap_at_capture() {
         hb["rms_position_m"].as_f64().unwrap(),
         hc["rms_position_m"].as_f64().unwrap(),
     );
+    // Both far below the 1 s windows of the kinematic plant (5 mm). They are
+    // not the same windows (the bag's log is 25 ms shorter: 9 windows, the
+    // CSV's 10), and since the coupled motor step the encoders' ±1-tick limit
+    // cycle is less damped: measured 0.026 and 0.050 mm (were 0.034 and 0.030).
     assert!(
-        x < 1e-4 && (x - y).abs() < 2e-5,
+        x < 1e-4 && y < 1e-4 && (x - y).abs() < 5e-5,
         "1 s windows rms: bag {x} m, CSV {y} m\n{b}\n{c}"
     );
 }

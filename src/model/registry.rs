@@ -446,9 +446,9 @@ pub static PARAMS: &[Param] = &[
         "motor.gear_efficiency",
         Asset,
         "",
-        open(0.0),
+        closed(0.01),
         closed(1.0),
-        "gearbox efficiency η",
+        "gearbox efficiency η (below 1 % a gearbox is locked: its 1/η backdrive factor no longer models it)",
     ),
     p(
         "motor.rotor_inertia",

@@ -105,7 +105,7 @@ pub struct Motor {
     pub torque_constant: f64,
     /// Gear ratio N (motor turns per wheel turn).
     pub gear_ratio: f64,
-    /// Gearbox efficiency η in (0, 1].
+    /// Gearbox efficiency η from 0.01 to 1.
     pub gear_efficiency: f64,
     /// Rotor inertia, motor side [kg m²]; reflected to the wheel as N² J.
     pub rotor_inertia: f64,
@@ -451,7 +451,7 @@ impl Robot {
         Ok(())
     }
 
-    /// `[motor]`: the constants positive, the gear efficiency in (0, 1].
+    /// `[motor]`: the constants positive, the gear efficiency from 0.01 to 1.
     fn validate_motor(&self, c: &Checker<'_>) -> Result<(), ConfigError> {
         let mo = &self.motor;
         c.positive("motor.battery_voltage", mo.battery_voltage)?;
@@ -459,10 +459,16 @@ impl Robot {
         c.positive("motor.torque_constant", mo.torque_constant)?;
         c.positive("motor.gear_ratio", mo.gear_ratio)?;
         c.finite("motor.gear_efficiency", mo.gear_efficiency)?;
-        if !(mo.gear_efficiency > 0.0 && mo.gear_efficiency <= 1.0) {
+        // Below 1 % a gearbox is self-locking: the 1/η factor of the wheel
+        // driving the motor then reaches 1e300 and the step is no longer
+        // finite (a 1e-300 efficiency gave a NaN motor work).
+        if !(mo.gear_efficiency >= 0.01 && mo.gear_efficiency <= 1.0) {
             return Err(c.err(
                 "motor.gear_efficiency",
-                format!("must be in (0, 1], got {}", mo.gear_efficiency),
+                format!(
+                    "must be from 0.01 to 1 (a gearbox that passes less than 1 % is locked), got {}",
+                    mo.gear_efficiency
+                ),
             ));
         }
         c.non_negative("motor.rotor_inertia", mo.rotor_inertia)?;

@@ -67,6 +67,15 @@ fn topics(
     path: &Path,
     bytes: &[u8],
 ) -> Result<(BTreeMap<String, Topic>, Option<String>), LogError> {
+    // A footerless bag is read to its cut, but a file must at least open as
+    // an MCAP file: a junk file would otherwise read as an empty bag.
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(LogError::new(
+            path,
+            "<file>",
+            "not an MCAP file: it does not begin with MCAP's magic bytes",
+        ));
+    }
     let footerless = !bytes.ends_with(mcap::MAGIC);
     let stream =
         mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())

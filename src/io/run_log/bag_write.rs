@@ -329,9 +329,7 @@ pub fn write_run(
 ) -> anyhow::Result<()> {
     use super::cdr::{ODOMETRY, POSE_STAMPED, TWIST};
     use super::cdr_encode as enc;
-    use crate::io::ros2::{
-        BASE_FRAME, ODOM_FRAME, ODOM_POSE_COVARIANCE, ODOM_TWIST_COVARIANCE, WORLD_FRAME,
-    };
+    use crate::io::ros2::{BASE_FRAME, ODOM_FRAME, WORLD_FRAME};
     let mut bag = BagWriter::create(path)?;
     bag.metadata(
         METADATA_NAME,
@@ -351,29 +349,8 @@ pub fn write_run(
             log,
             &enc::twist(row.twist[0], row.twist[1]),
         )?;
-        let odom =
-            crate::model::geometry::relative_to(sc.initial_pose, s.odometry.unwrap_or(s.pose));
-        let [v, omega] = match &s.wheels {
-            Some(w) => crate::sim::controller::unicycle_speeds(w.speed, r, b),
-            None => [
-                s.velocity[0] * s.pose.psi.cos() + s.velocity[1] * s.pose.psi.sin(),
-                s.control.omega,
-            ],
-        };
-        let fields = enc::OdometryFields {
-            child: BASE_FRAME,
-            pose: odom,
-            v,
-            omega,
-            pose_covariance: ODOM_POSE_COVARIANCE,
-            twist_covariance: ODOM_TWIST_COVARIANCE,
-        };
-        bag.write(
-            "/odom",
-            ODOMETRY,
-            log,
-            &enc::odometry(ns, ODOM_FRAME, &fields),
-        )?;
+        let (odom, odom_msg) = odometry_message(sc, s, [r, b]);
+        bag.write("/odom", ODOMETRY, log, &odom_msg)?;
         bag.write(
             "/tf",
             TF_MESSAGE,
@@ -402,4 +379,34 @@ pub fn write_run(
         last_t = s.t();
     }
     bag.finish()
+}
+
+/// A run row's `/odom`: the odometry pose relative to the start (the true
+/// pose for a plant without odometry) and the wheels' unicycle speeds with
+/// the controller's r and B (`rb`), or the body's for a plant without
+/// wheels; returned with its CDR message.
+fn odometry_message(
+    sc: &crate::sim::scenario::Scenario,
+    s: &crate::sim::trace::Sample,
+    rb: [f64; 2],
+) -> (crate::model::geometry::Pose, Vec<u8>) {
+    use super::cdr_encode as enc;
+    use crate::io::ros2::{BASE_FRAME, ODOM_FRAME, ODOM_POSE_COVARIANCE, ODOM_TWIST_COVARIANCE};
+    let odom = crate::model::geometry::relative_to(sc.initial_pose, s.odometry.unwrap_or(s.pose));
+    let [v, omega] = match &s.wheels {
+        Some(w) => crate::sim::controller::unicycle_speeds(w.speed, rb[0], rb[1]),
+        None => [
+            s.velocity[0] * s.pose.psi.cos() + s.velocity[1] * s.pose.psi.sin(),
+            s.control.omega,
+        ],
+    };
+    let fields = enc::OdometryFields {
+        child: BASE_FRAME,
+        pose: odom,
+        v,
+        omega,
+        pose_covariance: ODOM_POSE_COVARIANCE,
+        twist_covariance: ODOM_TWIST_COVARIANCE,
+    };
+    (odom, enc::odometry(s.t_ns, ODOM_FRAME, &fields))
 }
