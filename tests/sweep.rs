@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use common::*;
 use garcia_twin::sim::PlantKind;
+use garcia_twin::studies::fleet_sweep::{self, FleetSweep};
 use garcia_twin::studies::sweep::{self, Plan, Row, RunSettings, Spec, Status, SweepError};
 
 /// The paper scenario, absolute, for sweep files written anywhere.
@@ -1668,10 +1669,26 @@ fn the_shipped_sweeps_are_valid_and_have_their_documented_sizes() {
         // A shipped Monte Carlo has a noise source for its seeds to vary.
         assert!(plan.warnings().is_empty(), "{name}: {:?}", plan.warnings());
     }
+    // Fleet sweeps (a base with [[robots]]), planned as the command plans
+    // them: one fleet run per point of the full grid of their axes.
+    let fleet_sizes = [("fleet_coordination", 54)];
+    for (name, runs) in fleet_sizes {
+        let spec = Spec::load(&root().join(format!("sweeps/{name}.toml"))).unwrap();
+        assert!(fleet_sweep::is_fleet_sweep(&spec), "{name}");
+        assert_eq!(fleet_sweep::point_count(&spec), runs as u128, "{name}");
+        let sweep = FleetSweep::of(&spec).unwrap_or_else(|e| panic!("{e:#}"));
+        assert_eq!(sweep.points.len(), runs, "{name}");
+        assert_eq!(sweep.name, name);
+        // Every point is a distinct combination of the axes' values.
+        let mut seen: Vec<String> = (0..runs).map(|i| sweep.describe(i)).collect();
+        seen.sort();
+        seen.dedup();
+        assert_eq!(seen.len(), runs, "{name}: repeated points");
+    }
     let n = std::fs::read_dir(root().join("sweeps")).unwrap().count();
     assert_eq!(
         n,
-        sizes.len(),
+        sizes.len() + fleet_sizes.len(),
         "a sweep in sweeps/ that this test does not know"
     );
 }
@@ -2069,7 +2086,7 @@ enum Outcome {
 }
 
 /// Parse, validate and size `text` as the sweep file `path` (a dry run: the
-/// probes are checked, nothing is run) in a thread of its own, within `secs`.
+/// probes are checked, or a fleet sweep's points compiled, nothing is run) in a thread of its own, within `secs`.
 fn dry_run_within(path: &Path, text: String, secs: u64) -> Result<Outcome, String> {
     let path = path.to_path_buf();
     let (tx, rx) = std::sync::mpsc::channel();
@@ -2079,7 +2096,18 @@ fn dry_run_within(path: &Path, text: String, secs: u64) -> Result<Outcome, Strin
                 check: Check::Probes,
                 ..Limits::default()
             };
-            match Spec::from_toml(&path, &text).and_then(|s| Plan::expand_with(s, limits)) {
+            let spec = match Spec::from_toml(&path, &text) {
+                Ok(s) => s,
+                Err(e) => return Outcome::Refused(e.to_string()),
+            };
+            // As `garcia-twin sweep` routes it: a fleet base to the fleet sweep.
+            if fleet_sweep::is_fleet_sweep(&spec) {
+                return match FleetSweep::of_with(&spec, limits.max_runs) {
+                    Ok(f) => Outcome::Accepted(f.points.len() as u64),
+                    Err(e) => Outcome::Refused(format!("{e:#}")),
+                };
+            }
+            match Plan::expand_with(spec, limits) {
                 Ok(p) => Outcome::Accepted(p.run_count()),
                 Err(e) => Outcome::Refused(e.to_string()),
             }
@@ -2140,9 +2168,10 @@ fn fuzz_every_key_of_the_shipped_sweeps_with_hostile_values() {
         .collect();
     files.sort();
     assert!(files.len() >= 4);
-    let (mut cases, mut accepted) = (0, 0);
+    let (mut cases, mut accepted, mut fleet_cases) = (0, 0, 0);
     let mut failures = Vec::new();
     for file in &files {
+        let fleet = fleet_sweep::is_fleet_sweep(&Spec::load(file).unwrap());
         let doc: toml::Table = toml::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
         let axes = doc
             .get("axis")
@@ -2172,6 +2201,7 @@ fn fuzz_every_key_of_the_shipped_sweeps_with_hostile_values() {
                     at.map_or(String::new(), |i| format!("axis[{i}]."))
                 );
                 cases += 1;
+                fleet_cases += usize::from(fleet);
                 match dry_run_within(file, text, 10) {
                     Err(why) => failures.push(format!("{case}: {why}")),
                     Ok(Outcome::Accepted(runs)) => {
@@ -2199,8 +2229,10 @@ fn fuzz_every_key_of_the_shipped_sweeps_with_hostile_values() {
             }
         }
     }
-    eprintln!("{cases} cases, {accepted} accepted");
+    eprintln!("{cases} cases ({fleet_cases} of a fleet sweep), {accepted} accepted");
     assert!(cases > 1000, "{cases}");
+    // fleet_coordination.toml: its 10 top keys and 7 keys of each of its 3 axes.
+    assert!(fleet_cases >= 31 * hostile.len(), "{fleet_cases}");
     assert!(
         failures.is_empty(),
         "{} of {cases} cases:\n{}",

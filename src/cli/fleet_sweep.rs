@@ -10,7 +10,7 @@ use anyhow::bail;
 use super::output::{errln, outln};
 use super::sweep::SweepRunArgs;
 use crate::studies::fleet_heatmap::{HeatOptions, write_heatmap};
-use crate::studies::fleet_sweep::{FleetSweep, write_csv};
+use crate::studies::fleet_sweep::{FleetSweep, point_count, write_csv};
 use crate::studies::sweep::{Record, Shard, Spec};
 
 /// Run the fleet sweep `spec` as `a` asks, on `pool`.
@@ -30,14 +30,16 @@ pub(super) fn cmd_sweep_fleet(
             bail!("{file}: `{flag}`: not available for a fleet sweep yet");
         }
     }
-    let sweep = FleetSweep::of(spec)?;
-    let n = sweep.points.len() as u64;
-    if n > a.max_runs {
+    // Sized before any point is made (the library refuses it too, without the flag).
+    let n = point_count(spec);
+    if n > u128::from(a.max_runs) {
         bail!(
             "{file}: the sweep has {n} runs, over the limit of {}: raise it with --max-runs N",
             a.max_runs
         );
     }
+    let sweep = FleetSweep::of_with(spec, a.max_runs)?;
+    let n = sweep.points.len();
     let out = a
         .out
         .clone()

@@ -16,8 +16,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, bail};
 use rayon::prelude::*;
 
+use super::sweep::Limits;
 use super::sweep::shard::Shard;
-use super::sweep::spec::{Design, Spec, Values};
+use super::sweep::spec::{Axis, Design, Spec, Values};
 use crate::sim::fleet::Fleet;
 use crate::sim::fleet::metrics::{FleetSummary, summarize};
 use crate::sim::fleet::run::run_fleet;
@@ -83,11 +84,20 @@ pub fn is_fleet_sweep(spec: &Spec) -> bool {
 }
 
 impl FleetSweep {
-    /// Check `spec` as a fleet sweep: a grid over [`FLEET_KEYS`] of numbers,
-    /// one model, one seed; every point's fleet compiles.
+    /// Check `spec` as a fleet sweep within the default limit of
+    /// [`Limits::DEFAULT_MAX_RUNS`] points ([`FleetSweep::of_with`]).
     pub fn of(spec: &Spec) -> anyhow::Result<Self> {
+        Self::of_with(spec, Limits::DEFAULT_MAX_RUNS)
+    }
+
+    /// Check `spec` as a fleet sweep: a grid over [`FLEET_KEYS`] of numbers,
+    /// one model, one seed, at most `max_runs` points (sized before any is
+    /// made); every point's fleet compiles. An error names the file and key.
+    pub fn of_with(spec: &Spec, max_runs: u64) -> anyhow::Result<Self> {
         let file = spec.source.display();
-        let base = spec.base.clone().expect("a fleet sweep has a base");
+        let Some(base) = spec.base.clone() else {
+            bail!("{file}: `base`: a fleet sweep needs a fleet scenario ([[robots]]) as its base");
+        };
         if spec.design != Design::Grid {
             bail!("{file}: `design`: a fleet sweep is a grid (the Cartesian product of its axes)");
         }
@@ -96,38 +106,19 @@ impl FleetSweep {
                 "{file}: `models`, `seeds`: a fleet sweep runs one plant once per point (give one model and seeds = 1)"
             );
         }
-        let mut axes: Vec<Vec<f64>> = Vec::new();
-        for a in &spec.axes {
-            if !FLEET_KEYS.contains(&a.key.as_str()) {
-                bail!(
-                    "{file}: axis `{}`: a fleet sweep varies only {}",
-                    a.key,
-                    FLEET_KEYS.join(", ")
-                );
-            }
-            if a.zip.is_some()
-                || matches!(a.values, Values::Range { .. } | Values::Posterior { .. })
-            {
-                bail!(
-                    "{file}: axis `{}`: give values, linspace or logspace (no zip)",
-                    a.key
-                );
-            }
-            let vals = (0..a.len())
-                .map(|k| match a.grid_value(k) {
-                    toml::Value::Float(x) => Ok(x),
-                    toml::Value::Integer(i) => Ok(i as f64),
-                    v => bail!(
-                        "{file}: axis `{}`: value {k} must be a number, got {v}",
-                        a.key
-                    ),
-                })
-                .collect::<anyhow::Result<Vec<f64>>>()?;
-            axes.push(vals);
+        check_axes(spec)?;
+        let n = point_count(spec);
+        if n > u128::from(max_runs) {
+            bail!(
+                "{file}: `axis`: the sweep has {n} runs, more than the limit of {max_runs} runs; \
+                 make it smaller (fewer values), or raise the limit"
+            );
         }
-        if axes.is_empty() || axes.iter().any(Vec::is_empty) {
-            bail!("{file}: `axis`: a fleet sweep needs at least one axis with values");
-        }
+        let axes = spec
+            .axes
+            .iter()
+            .map(|a| axis_values(spec, a))
+            .collect::<anyhow::Result<Vec<Vec<f64>>>>()?;
         let text = std::fs::read_to_string(&base)
             .with_context(|| format!("{file}: `base`: cannot read {}", base.display()))?;
         let base_table = crate::error::parse_toml(&base, &text)?;
@@ -215,6 +206,63 @@ fn grid(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
             })
             .collect()
     })
+}
+
+/// The number of points of `spec`'s grid (the product of its axes'
+/// lengths; 0 without axes), in u128 so that no size overflows.
+pub fn point_count(spec: &Spec) -> u128 {
+    if spec.axes.is_empty() {
+        return 0;
+    }
+    spec.axes
+        .iter()
+        .fold(1u128, |n, a| n.saturating_mul(a.len() as u128))
+}
+
+/// Each axis varies a key of [`FLEET_KEYS`] by `values`, `linspace` or
+/// `logspace`, and there is at least one with values.
+fn check_axes(spec: &Spec) -> anyhow::Result<()> {
+    let file = spec.source.display();
+    for a in &spec.axes {
+        if !FLEET_KEYS.contains(&a.key.as_str()) {
+            bail!(
+                "{file}: axis `{}`: `key`: a fleet sweep varies only {}",
+                a.key,
+                FLEET_KEYS.join(", ")
+            );
+        }
+        if a.zip.is_some() {
+            bail!(
+                "{file}: axis `{}`: `zip`: a fleet sweep is the full grid of its axes; remove `zip`",
+                a.key
+            );
+        }
+        if matches!(a.values, Values::Range { .. } | Values::Posterior { .. }) {
+            bail!(
+                "{file}: axis `{}`: `range`: a fleet sweep is a grid; give `values`, `linspace` or `logspace`",
+                a.key
+            );
+        }
+    }
+    if spec.axes.is_empty() || spec.axes.iter().any(|a| a.is_empty()) {
+        bail!("{file}: `axis`: a fleet sweep needs at least one axis with values");
+    }
+    Ok(())
+}
+
+/// The values of a checked, sized axis `a`, as numbers.
+fn axis_values(spec: &Spec, a: &Axis) -> anyhow::Result<Vec<f64>> {
+    let file = spec.source.display();
+    (0..a.len())
+        .map(|k| match a.grid_value(k) {
+            toml::Value::Float(x) => Ok(x),
+            toml::Value::Integer(i) => Ok(i as f64),
+            v => bail!(
+                "{file}: axis `{}`: `values`: value {k} must be a number, got {v}",
+                a.key
+            ),
+        })
+        .collect()
 }
 
 /// `t[a][b]… = v` for the dot path `key` (tables created where absent).
