@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use garcia_twin::sim::controller::ControlOutput;
 use garcia_twin::sim::fleet::Fleet;
-use garcia_twin::sim::fleet::metrics::summarize;
+use garcia_twin::sim::fleet::metrics::{summarize, summary_json};
 use garcia_twin::sim::fleet::run::{FleetState, run_fleet, start_events};
 use garcia_twin::sim::fleet_task::{FleetStepError, FleetTask};
 use garcia_twin::sim::{PlantKind, RunOptions, SimError, Trace};
@@ -181,11 +181,7 @@ pub(crate) fn run_fleet_py(
         .detach(|| run_fleet(&fleet, model, opts, &mut traces))
         .map_err(|e| fleet_error(&fleet, &e))?;
     let s = summarize(&fleet, model.name(), &traces, &end, settle_tol);
-    let mut v = serde_json::to_value(&s).expect("a summary is numbers and text");
-    if let Some(o) = v.as_object_mut() {
-        o.insert("scenario".into(), fleet.name.clone().into());
-        o.insert("model".into(), model.name().into());
-    }
+    let v = summary_json(&fleet, model.name(), &s, None);
     Ok(FleetRunResult {
         summary_json: v.to_string(),
         names: fleet.robots.iter().map(|r| r.name.clone()).collect(),

@@ -9,7 +9,7 @@ use super::output::{errln, outln};
 use super::run::RunArgs;
 use super::{CLI_FILE, check_writable, flags};
 use crate::io::trace_csv;
-use crate::sim::fleet::metrics::{FleetSummary, summarize};
+use crate::sim::fleet::metrics::{FleetSummary, summarize, summary_json};
 use crate::sim::fleet::{Fleet, run::run_fleet};
 use crate::sim::{RunOptions, SimError, Trace};
 use std::path::PathBuf;
@@ -68,13 +68,7 @@ pub(super) fn cmd_run_fleet(a: &RunArgs, path: &std::path::Path) -> anyhow::Resu
     write_files(a, &fleet, &traces, out_file.as_deref())?;
     let s = summarize(&fleet, a.plant.name(), &traces, &end, tol);
     if a.json {
-        let mut v = serde_json::to_value(&s).context("a summary is numbers and text")?;
-        if let Some(o) = v.as_object_mut() {
-            o.insert("scenario".into(), fleet.name.clone().into());
-            o.insert("model".into(), a.plant.name().into());
-            let rec = out_file.as_ref().map(|f| f.display().to_string());
-            o.insert("recording".into(), rec.into());
-        }
+        let v = summary_json(&fleet, a.plant.name(), &s, out_file.as_deref());
         outln!("{}", serde_json::to_string(&v)?);
     } else {
         print_human(&fleet, &s);

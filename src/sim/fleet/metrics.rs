@@ -172,3 +172,22 @@ pub fn summarize(
         messages_delivered: end.links.delivered,
     }
 }
+
+/// The fleet's `run --json` object, the same from the command line and from
+/// Python: the summary's keys, `scenario`, `model` and `recording` (the file
+/// written, or null).
+pub fn summary_json(
+    fleet: &Fleet,
+    model: &str,
+    s: &FleetSummary,
+    recording: Option<&std::path::Path>,
+) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).unwrap_or(serde_json::Value::Null);
+    if let Some(o) = v.as_object_mut() {
+        o.insert("scenario".into(), fleet.name.clone().into());
+        o.insert("model".into(), model.into());
+        let rec = recording.map(|f| f.display().to_string());
+        o.insert("recording".into(), rec.into());
+    }
+    v
+}
