@@ -184,7 +184,7 @@ pub(crate) fn run_fleet_py(
     let v = summary_json(&fleet, model.name(), &s, None);
     Ok(FleetRunResult {
         summary_json: v.to_string(),
-        names: fleet.robots.iter().map(|r| r.name.clone()).collect(),
+        names: robot_names(&fleet),
         traces,
     })
 }
@@ -372,12 +372,7 @@ impl PyFleetSim {
     /// The robots' names.
     #[getter]
     fn robots(&self) -> Vec<String> {
-        self.st
-            .fleet()
-            .robots
-            .iter()
-            .map(|r| r.name.clone())
-            .collect()
+        robot_names(self.st.fleet())
     }
 
     /// The rows so far, by robot name: the `--csv` columns as numpy arrays.
@@ -538,12 +533,7 @@ impl PyFleetEnv {
     /// The robots' names (the agents).
     #[getter]
     fn robots(&self) -> Vec<String> {
-        self.st
-            .fleet()
-            .robots
-            .iter()
-            .map(|r| r.name.clone())
-            .collect()
+        robot_names(self.st.fleet())
     }
 
     /// Simulated time [s].
@@ -562,4 +552,9 @@ impl PyFleetEnv {
         }
         traces_to_py(py, &self.robots(), &self.st.traces)
     }
+}
+
+/// The fleet's robot names, in the file's order (the agents).
+fn robot_names(fleet: &Fleet) -> Vec<String> {
+    fleet.robots.iter().map(|r| r.name.clone()).collect()
 }

@@ -188,8 +188,7 @@ impl ScenarioDocument {
     /// the scenario's checks.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::new(path, "<file>", format!("cannot read scenario: {e}")))?;
+        let text = crate::sim::scenario::read_scenario_file(path)?;
         Self::from_toml(path, &text)
     }
 

@@ -15,6 +15,22 @@ pub struct RunReport {
     pub trace: Trace,
 }
 
+impl RunReport {
+    /// A report of `simulated` seconds run in `wall` seconds: the real-time
+    /// factor is their ratio (infinite for a run too fast to time).
+    pub fn new(summary: Summary, simulated: f64, wall: f64, trace: Trace) -> Self {
+        RunReport {
+            summary,
+            real_time_factor: if wall > 0.0 {
+                simulated / wall
+            } else {
+                f64::INFINITY
+            },
+            trace,
+        }
+    }
+}
+
 /// Run a loaded scenario and summarise it.
 pub fn execute(
     sc: &Scenario,
@@ -91,14 +107,6 @@ fn execute_by(
         dynamic,
     );
     let simulated = trace.samples.last().map_or(0.0, |s| s.t());
-    let report = RunReport {
-        summary,
-        real_time_factor: if wall > 0.0 {
-            simulated / wall
-        } else {
-            f64::INFINITY
-        },
-        trace,
-    };
+    let report = RunReport::new(summary, simulated, wall, trace);
     (report, res)
 }

@@ -469,11 +469,17 @@ pub(crate) struct Source<'a> {
     pub text: Option<&'a str>,
 }
 
+/// The text of a scenario, fleet or document file, or the error that names
+/// it (one reader for every scenario loader).
+pub(crate) fn read_scenario_file(path: &FsPath) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path)
+        .map_err(|e| ConfigError::new(path, "<file>", format!("cannot read scenario: {e}")))
+}
+
 impl Scenario {
     /// Read and validate a scenario file.
     pub fn load(path: &FsPath) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::new(path, "<file>", format!("cannot read scenario: {e}")))?;
+        let text = crate::sim::scenario::read_scenario_file(path)?;
         Self::from_toml(path, &text)
     }
 

@@ -401,13 +401,5 @@ fn report(sc: &Scenario, live: &LiveController, settle_tol: f64, wall: f64) -> R
         None,
     );
     let simulated = live.law_time().unwrap_or(0.0);
-    RunReport {
-        summary,
-        real_time_factor: if wall > 0.0 {
-            simulated / wall
-        } else {
-            f64::INFINITY
-        },
-        trace,
-    }
+    RunReport::new(summary, simulated, wall, trace)
 }

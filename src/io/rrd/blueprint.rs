@@ -91,16 +91,21 @@ fn finish(root: Horizontal) -> Blueprint {
     Blueprint::new(root).with_time_panel(TimePanel::new().with_timeline(SIM_TIME))
 }
 
-/// Layout of a single run; the wheel tab only for a model that has wheels.
-pub(crate) fn single_run(title: &str, wheels: bool) -> Blueprint {
-    let left = Vertical::new([
+/// The world view over the events log, with their `shares` of the height.
+fn world_and_log(title: &str, shares: [f32; 2]) -> Vertical {
+    Vertical::new([
         Spatial2DView::new(title)
             .with_origin("/")
             .with_contents(["+ /world/**"])
             .into(),
         TextLogView::new("Events").with_origin("/log").into(),
     ])
-    .with_row_shares([0.8, 0.2]);
+    .with_row_shares(shares)
+}
+
+/// Layout of a single run; the wheel tab only for a model that has wheels.
+pub(crate) fn single_run(title: &str, wheels: bool) -> Blueprint {
+    let left = world_and_log(title, [0.8, 0.2]);
     finish(
         Horizontal::new([left.into(), figure_tabs(&["plots"], Vec::new(), wheels)])
             .with_column_shares([0.45, 0.55]),
@@ -110,14 +115,7 @@ pub(crate) fn single_run(title: &str, wheels: bool) -> Blueprint {
 /// Layout of a live shadow: the world and the log beside the divergence,
 /// the robot's commands and the twin's speed, and the twin's wheels.
 pub(crate) fn shadow(title: &str) -> Blueprint {
-    let left = Vertical::new([
-        Spatial2DView::new(title)
-            .with_origin("/")
-            .with_contents(["+ /world/**"])
-            .into(),
-        TextLogView::new("Events").with_origin("/log").into(),
-    ])
-    .with_row_shares([0.7, 0.3]);
+    let left = world_and_log(title, [0.7, 0.3]);
     let plots = Vertical::new([
         plot(
             "Divergence at the horizon",

@@ -64,8 +64,7 @@ pub struct Fleet {
 impl Fleet {
     /// Read and compile a fleet file.
     pub fn load(path: &FsPath) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::new(path, "<file>", format!("cannot read scenario: {e}")))?;
+        let text = crate::sim::scenario::read_scenario_file(path)?;
         Self::from_toml(path, &text)
     }
 
